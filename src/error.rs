@@ -1,0 +1,110 @@
+//! Errors and warnings of the library.
+//!
+//! Every error says what is wrong, where (file, topic, time, field) and, where it can, what to
+//! do. The CLI adds context and maps them to exit codes; the library never panics on input.
+
+use std::path::PathBuf;
+
+/// Result with the library's [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Something wrong with the input, the options or the environment.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// An operating-system error on a file.
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file is not a readable MCAP (bad magic, corrupt record) — `what` says where.
+    #[error("{path}: not a readable MCAP file: {what}")]
+    Mcap { path: PathBuf, what: String },
+    /// A channel the job needs is not in the recording.
+    #[error("{path}: no {role} channel found; the recording has these topics: {available}. {hint}")]
+    MissingChannel {
+        path: PathBuf,
+        role: String,
+        available: String,
+        hint: String,
+    },
+    /// A message that cannot be decoded under its channel's schema.
+    #[error("{path}: topic {topic} at t = {time_s:.6} s: {what}")]
+    BadMessage {
+        path: PathBuf,
+        topic: String,
+        time_s: f64,
+        what: String,
+    },
+    /// Timestamps that do not increase strictly on one channel.
+    #[error("{path}: topic {topic}: {what} at t = {time_s:.6} s; timestamps on a channel must increase strictly — fix the recorder's clock or drop the duplicates")]
+    BadTimestamps {
+        path: PathBuf,
+        topic: String,
+        time_s: f64,
+        what: String,
+    },
+    /// Non-finite or absurd values in a signal.
+    #[error("{path}: topic {topic}, field {field} at t = {time_s:.6} s: {what}")]
+    BadValue {
+        path: PathBuf,
+        topic: String,
+        field: String,
+        time_s: f64,
+        what: String,
+    },
+    /// A recording with nothing to analyse.
+    #[error("{path}: {what}")]
+    EmptyRecording { path: PathBuf, what: String },
+    /// A metadata record (subject, plate geometry) that is missing or malformed.
+    #[error("{path}: metadata record {name:?}: {what}")]
+    BadMetadata {
+        path: PathBuf,
+        name: String,
+        what: String,
+    },
+    /// A model, protocol or plate file that does not parse or does not make sense.
+    #[error("{path}: {what}")]
+    BadModel { path: String, what: String },
+    /// An option that cannot be honoured.
+    #[error("{0}")]
+    BadOption(String),
+    /// Refusing to overwrite the input file.
+    #[error("refusing to write the output over the input file {0}; choose another output path")]
+    OutputIsInput(PathBuf),
+}
+
+impl Error {
+    /// Wrap an `std::io::Error` with the path it concerns.
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            source,
+        }
+    }
+}
+
+/// Something suspicious that does not stop the job: reported on stderr and in the output's
+/// quality/provenance records.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Warning {
+    /// The topic concerned, if any.
+    pub topic: Option<String>,
+    /// Time in seconds since the recording's start, if any.
+    pub time_s: Option<f64>,
+    /// What happened and what was done about it.
+    pub message: String,
+}
+
+impl std::fmt::Display for Warning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if let Some(topic) = &self.topic {
+            write!(f, "topic {topic}: ")?;
+        }
+        if let Some(t) = self.time_s {
+            write!(f, "t = {t:.6} s: ")?;
+        }
+        f.write_str(&self.message)
+    }
+}

@@ -1,0 +1,39 @@
+//! # bodyload
+//!
+//! Internal loads of the human body — joint reaction forces and torques, muscle tensions,
+//! metabolic energy — from motion-capture recordings (MCAP: optical markers and force plates).
+//!
+//! The method is the whole-body musculoskeletal model of the paper in
+//! `shared/spec/whole-body-musculoskeletal-model.txt` (19 segments, ball joints, 156 Hill-type
+//! muscles, endurance-time recruitment, a metabolic energy model). Equation numbers in
+//! comments (`Eq. 3`) are the paper's.
+//!
+//! ## Shape
+//!
+//! * [`model`] — the immutable [`model::Model`]: segments, joints, passive elements, built from
+//!   data (the embedded standard model or a user's file) and a variant.
+//! * [`recording`] — what a recording holds once read, in SI units in the lab frame.
+//! * Stages, one module each, plain functions of (model, state, frame):
+//!   [`io`] (read/write MCAP) → [`condition`] (clock, gaps, filter, derivatives) →
+//!   [`dynamics`] (recursive Newton–Euler, Eq. 1–3) → later: muscle geometry, recruitment,
+//!   energy.
+//! * [`pipeline`] — the `process` job as a short, visible sequence of those stages.
+//! * [`synth`] — synthetic recordings with known ground truth, for tests and fixtures.
+//!
+//! Units are SI everywhere inside (m, kg, s, N, N·m, J, W, rad); conversions happen at the
+//! edges (importers, display), once.
+
+pub mod channels;
+pub mod condition;
+pub mod dynamics;
+pub mod error;
+pub mod io;
+pub mod model;
+pub mod pipeline;
+pub mod recording;
+pub mod synth;
+
+pub use error::{Error, Result, Warning};
+
+/// The crate version, recorded in every output's provenance.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
