@@ -1,1 +1,328 @@
-fn main() {}
+//! The `bodyload` command line: a thin layer over the library. It parses options, adds
+//! context to errors, shows progress on a terminal, and maps outcomes to exit codes:
+//!
+//! * 0 — success;
+//! * 1 — the job ran and the answer is "no" (reserved: `diff` found differences, a batch had
+//!   failures);
+//! * 2 — error: bad command line, bad or unreadable input, output not writable.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::{Args, Parser, Subcommand};
+
+use bodyload::condition::{ConditionOptions, Interpolation};
+use bodyload::pipeline::{self, ProcessOptions, Progress};
+use bodyload::recording::Sex;
+
+const EXIT_ERROR: u8 = 2;
+
+#[derive(Parser)]
+#[command(
+    name = "bodyload",
+    version,
+    about = "Internal loads of the human body from motion-capture recordings",
+    long_about = "bodyload computes the internal loads of the human body — joint reaction forces \
+and torques (and, in later versions, muscle tensions and metabolic energy) — from motion-capture \
+recordings in MCAP (optical markers and force plates), after a published whole-body \
+musculoskeletal model (19 segments, ball joints, 156 Hill-type muscles).\n\n\
+Exit codes: 0 success; 1 the job ran and the answer is \"no\" (diff found differences, a batch \
+had failures); 2 error (bad command line, bad input, output not writable).",
+    after_help = "Examples:\n  bodyload synth -o walk.mcap --motion walking --duration 4\n  \
+bodyload process walk.mcap -o walk.loads.mcap\n  bodyload inspect walk.loads.mcap --json\n  \
+bodyload model show --variant gait"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Read a recording, condition its signals, compute the loads, write a new MCAP.
+    #[command(after_help = "Examples:\n  bodyload process session.mcap -o session.loads.mcap\n  \
+bodyload process session.mcap -o out.mcap --rate 200 --cutoff 8 --variant gait\n  \
+bodyload process session.mcap -o out.mcap --topics markers=/vicon/markers --topics plate=/fp/left")]
+    Process(ProcessArgs),
+    /// Summarise an MCAP file: channels, schemas, counts, rates, gaps, metadata.
+    Inspect {
+        /// The MCAP file.
+        file: PathBuf,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write a synthetic recording with known ground truth.
+    Synth(SynthArgs),
+    /// The body model: show it, or export the embedded standard model to edit.
+    #[command(subcommand)]
+    Model(ModelCommand),
+}
+
+#[derive(Args)]
+struct ProcessArgs {
+    /// The input recording (MCAP).
+    input: PathBuf,
+    /// Where to write the output MCAP (never the input; written atomically).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Analysis rate, Hz [default: the marker rate, else the pose or plate rate].
+    #[arg(long, value_name = "HZ")]
+    rate: Option<f64>,
+    /// Low-pass cutoff for markers and segment poses, Hz. 6 Hz keeps the content of walking
+    /// and running kinematics (Winter) and removes marker noise.
+    #[arg(long, value_name = "HZ", default_value_t = 6.0)]
+    cutoff: f64,
+    /// Low-pass cutoff for force plates, Hz [default: the same as --cutoff]. Filtering
+    /// kinematics and forces alike avoids artefacts in joint moments at impacts (Bisseling &
+    /// Hof 2006; Kristianslund et al. 2012).
+    #[arg(long, value_name = "HZ")]
+    plate_cutoff: Option<f64>,
+    /// Longest marker gap to fill, s; longer gaps stay missing and are reported.
+    #[arg(long, value_name = "S", default_value_t = 0.1)]
+    max_gap: f64,
+    /// Resample with linear instead of cubic interpolation.
+    #[arg(long)]
+    linear: bool,
+    /// Do not low-pass filter (for noise-free synthetic data).
+    #[arg(long)]
+    no_filter: bool,
+    /// Map a role to a topic when names are not conventional: markers=TOPIC, plate=TOPIC
+    /// (repeatable), poses=TOPIC.
+    #[arg(long = "topics", value_name = "ROLE=TOPIC", value_delimiter = ',')]
+    topics: Vec<String>,
+    /// Model variant: whole-body, gait, rowing, or a comma list of segments to keep.
+    #[arg(long, default_value = "whole-body")]
+    variant: String,
+    /// A model file to use instead of the embedded standard model.
+    #[arg(long, value_name = "FILE")]
+    model: Option<PathBuf>,
+    /// Subject stature, m (overrides the recording's metadata).
+    #[arg(long, value_name = "M")]
+    stature: Option<f64>,
+    /// Subject body mass, kg (overrides the recording's metadata).
+    #[arg(long, value_name = "KG")]
+    mass: Option<f64>,
+    /// Subject sex, male or female (overrides the recording's metadata).
+    #[arg(long)]
+    sex: Option<Sex>,
+    /// Force-plate load threshold, N: below it a plate carries no load.
+    #[arg(long, value_name = "N", default_value_t = 20.0)]
+    plate_threshold: f64,
+    /// Print the run summary as JSON on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct SynthArgs {
+    /// Where to write the recording.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Length of the recording, s.
+    #[arg(long, value_name = "S", default_value_t = 10.0)]
+    duration: f64,
+    /// Marker (and pose) rate, Hz.
+    #[arg(long, value_name = "HZ", default_value_t = 100.0)]
+    rate: f64,
+    /// Seed of the noise and gap placement (same seed, same bytes).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Marker noise, standard deviation in mm.
+    #[arg(long, value_name = "MM", default_value_t = 0.0)]
+    noise: f64,
+    /// Which motion: analytic (independent marker trajectories, for conditioning) or walking
+    /// (the whole-body model walking, with consistent force plates and segment poses).
+    #[arg(long, default_value = "analytic", value_parser = ["analytic", "walking"])]
+    motion: String,
+    /// Leave out the deliberate marker gaps.
+    #[arg(long)]
+    no_gaps: bool,
+}
+
+#[derive(Subcommand)]
+enum ModelCommand {
+    /// Print the segments of a variant with mass, centre of mass, inertia and parent.
+    Show {
+        /// Model variant: whole-body, gait, rowing, or a comma list of segments to keep.
+        #[arg(long, default_value = "whole-body")]
+        variant: String,
+        /// A model file instead of the embedded standard model.
+        #[arg(long, value_name = "FILE")]
+        model: Option<PathBuf>,
+        /// Stature, m.
+        #[arg(long, default_value_t = 1.75)]
+        stature: f64,
+        /// Body mass, kg.
+        #[arg(long, default_value_t = 75.0)]
+        mass: f64,
+        /// Sex.
+        #[arg(long, default_value = "male")]
+        sex: Sex,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write the embedded standard model to a file (or stdout) to start editing from.
+    Export {
+        /// Output file [default: stdout].
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(code) => ExitCode::from(code),
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(EXIT_ERROR)
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<u8> {
+    match cli.command {
+        Command::Process(args) => process(args),
+        Command::Inspect { file, json } => {
+            let report = bodyload::io::inspect(&file)
+                .with_context(|| format!("cannot inspect {}", file.display()))?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print!("{report}");
+            }
+            Ok(0)
+        }
+        Command::Synth(args) => synth(args),
+        Command::Model(cmd) => model(cmd),
+    }
+}
+
+fn process(a: ProcessArgs) -> anyhow::Result<u8> {
+    let opts = ProcessOptions {
+        condition: ConditionOptions {
+            rate: a.rate,
+            marker_cutoff: a.cutoff,
+            plate_cutoff: a.plate_cutoff,
+            pose_cutoff: None,
+            max_gap: a.max_gap,
+            interpolation: if a.linear {
+                Interpolation::Linear
+            } else {
+                Interpolation::Cubic
+            },
+            filter: !a.no_filter,
+        },
+        topics: pipeline::parse_topic_roles(&a.topics)?,
+        variant: a.variant,
+        model_file: a.model,
+        stature: a.stature,
+        mass: a.mass,
+        sex: a.sex,
+        plate_threshold: a.plate_threshold,
+    };
+    let command_line: Vec<String> = std::env::args().collect();
+    let bar = ProgressBar::new();
+    let summary = pipeline::process(&a.input, &a.output, &opts, &command_line, &bar)
+        .with_context(|| format!("cannot process {}", a.input.display()))?;
+    bar.done();
+    for w in &summary.warnings {
+        eprintln!("warning: {w}");
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        eprintln!("{summary}");
+    }
+    Ok(0)
+}
+
+fn synth(a: SynthArgs) -> anyhow::Result<u8> {
+    pipeline::synth_to_file(
+        &a.output,
+        &a.motion,
+        a.duration,
+        a.rate,
+        a.seed,
+        a.noise * 1e-3, // mm → m, at the edge
+        !a.no_gaps,
+    )
+    .with_context(|| format!("cannot write {}", a.output.display()))?;
+    eprintln!("wrote {}", a.output.display());
+    Ok(0)
+}
+
+fn model(cmd: ModelCommand) -> anyhow::Result<u8> {
+    match cmd {
+        ModelCommand::Show {
+            variant,
+            model,
+            stature,
+            mass,
+            sex,
+            json,
+        } => {
+            let subject = bodyload::recording::Subject { stature, mass, sex };
+            let m = pipeline::load_model(model.as_deref(), &subject, &variant)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&m)?);
+            } else {
+                print!("{}", m.show());
+            }
+            Ok(0)
+        }
+        ModelCommand::Export { output } => {
+            match output {
+                Some(path) => {
+                    std::fs::write(&path, bodyload::model::STANDARD_MODEL)
+                        .with_context(|| format!("cannot write {}", path.display()))?;
+                    eprintln!("wrote {}", path.display());
+                }
+                None => print!("{}", bodyload::model::STANDARD_MODEL),
+            }
+            Ok(0)
+        }
+    }
+}
+
+/// A progress bar on stderr when stderr is a terminal; nothing otherwise.
+struct ProgressBar(Option<indicatif::ProgressBar>);
+
+impl ProgressBar {
+    fn new() -> Self {
+        if !std::io::stderr().is_terminal() {
+            return ProgressBar(None);
+        }
+        let bar = indicatif::ProgressBar::new(0);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} frames")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        ProgressBar(Some(bar))
+    }
+    fn done(&self) {
+        if let Some(b) = &self.0 {
+            b.finish_and_clear();
+        }
+    }
+}
+
+impl Progress for ProgressBar {
+    fn stage(&self, name: &str, total: u64) {
+        if let Some(b) = &self.0 {
+            b.set_message(name.to_string());
+            b.set_length(total);
+            b.set_position(0);
+        }
+    }
+    fn advance(&self, n: u64) {
+        if let Some(b) = &self.0 {
+            b.inc(n);
+        }
+    }
+}
