@@ -28,6 +28,7 @@ pub mod condition;
 pub mod dynamics;
 pub mod error;
 pub mod io;
+pub mod kinematics;
 pub mod model;
 pub mod pipeline;
 pub mod recording;

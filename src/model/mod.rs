@@ -6,9 +6,37 @@
 //! The tree is rooted at the upper trunk, as the paper's recursion ends there (§2.1).
 //!
 //! This file fixes the types that the other stages rely on; building a [`Model`] from data
-//! lives beside it.
+//! lives beside it: [`data`] (the TOML file format, [`parse_model`], [`STANDARD_MODEL`]) and
+//! [`build()`] (segment parameters, standing posture, variants).
+//!
+//! ## Decisions where the paper is silent (details in the header of
+//! `data/standard-model.toml`)
+//! * Root: `upper_trunk`. Segments: `upper_trunk, lower_trunk, pelvis`, per side
+//!   `thigh, shank, foot, toes, upper_arm, forearm, hand` (`_r`, `_l`), `neck, head`.
+//!   Joints: `thoracolumbar` (upper–lower trunk, XIPH level), `lumbar` (lower trunk–pelvis,
+//!   OMPH level), `hip, knee, ankle, mtp, shoulder, elbow, wrist` (`_r`, `_l`), `neck_lower`
+//!   (upper trunk–neck, C7), `neck_upper` (neck–head).
+//! * Frames: origin at the distal joint (terminal toes/hands: toe tip, MET3), z to the
+//!   proximal joint, y = lab +y (left) in standing, x = y × z. Neck and head take their
+//!   inferior joint as origin so that z points up (departure from §2.2, for uniform frames).
+//!   In standing every frame is the lab's except foot (z from MTP to the ankle) and toes
+//!   (z from the toe tip to MTP).
+//! * Segment parameters: de Leva 1996 Table 4; foot → foot + toes, head → neck + head by
+//!   cited mass shares, the remainder taking what keeps the pair equal to de Leva's row in
+//!   mass, CoM and inertia; trunk → 3 parts by de Leva's own UPT/MPT/LPT rows. Masses are
+//!   normalised to sum to the body mass exactly. Inertia from de Leva's radii (Chandler 1975
+//!   is not public); "sagittal" radius about x, "transverse" about y, "longitudinal" about the
+//!   row's end-to-end line.
+//! * Passive elements (Eq. 1, Table 1) on hip, knee and ankle, all three axes, with the angle
+//!   mappings in [`PassiveElement`]'s data; see [`passive_torque`].
 
-use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+pub mod build;
+pub mod data;
+
+pub use build::{build, standing_pose, Variant};
+pub use data::{parse_model, to_toml, ModelData, STANDARD_MODEL, STANDARD_MODEL_ORIGIN};
+
+use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
 /// Standard gravity, m/s².
@@ -25,8 +53,12 @@ pub struct Model {
     pub joints: Vec<Joint>,
     /// Gravity in the lab frame, m/s² (default (0, 0, −9.80665)).
     pub gravity: Vector3<f64>,
-    /// Hex SHA-256 of the model data and the variant, recorded in every output.
+    /// Hex SHA-256 of the model data (canonical TOML), the variant and the subject, recorded
+    /// in every output.
     pub data_hash: String,
+    /// The root segment's frame pose in the lab in the standing posture (feet on the floor
+    /// z = 0, facing +x); [`standing_pose`] starts from it. (Added by the model stage.)
+    pub standing_root: Isometry3<f64>,
 }
 
 /// One rigid segment.
@@ -113,4 +145,125 @@ pub struct PassiveElement {
     pub c: f64,
     pub sign: f64,
     pub offset: f64,
+}
+
+/// Eq. 1: the passive torque of element `p` at model joint angle `theta` (rad) and rate
+/// `theta_dot` (rad/s), with φ = sign·θ + offset:
+/// `n_p = k1·exp(−k2(φ − k3)) − k4·exp(−k5(k6 − φ)) − c·φ̇`.
+///
+/// Returns the torque about the model's joint axis, N·m, as a generalised force in the +θ
+/// sense (`sign·n_p`): the torque the element exerts on the child segment, the parent
+/// receiving the opposite. A positive `n_p` pushes φ up, away from the k3 limit.
+pub fn passive_torque(p: &PassiveElement, theta: f64, theta_dot: f64) -> f64 {
+    let phi = p.sign * theta + p.offset;
+    let phi_dot = p.sign * theta_dot;
+    let n = p.k1 * (-p.k2 * (phi - p.k3)).exp() - p.k4 * (-p.k5 * (p.k6 - phi)).exp() - p.c * phi_dot; // Eq. 1
+    p.sign * n
+}
+
+impl Model {
+    /// Index of the segment called `name` (after any variant renames).
+    pub fn segment_index(&self, name: &str) -> Option<usize> {
+        self.segments.iter().position(|s| s.name == name)
+    }
+
+    /// Index of the joint called `name`.
+    pub fn joint_index(&self, name: &str) -> Option<usize> {
+        self.joints.iter().position(|j| j.name == name)
+    }
+
+    /// Sum of the segment masses, kg (equals the subject's body mass).
+    pub fn total_mass(&self) -> f64 {
+        self.segments.iter().map(|s| s.mass).sum()
+    }
+
+    /// Whole-body mass, centre of mass (lab, m) and inertia about it (lab axes, kg·m²) for
+    /// segment poses `poses` (one per segment, e.g. from [`standing_pose`]).
+    pub fn mass_properties(&self, poses: &[Isometry3<f64>]) -> (f64, Vector3<f64>, Matrix3<f64>) {
+        let m = self.total_mass();
+        let mut mc = Vector3::zeros();
+        for (s, p) in self.segments.iter().zip(poses) {
+            mc += p.transform_point(&s.com.into()).coords * s.mass;
+        }
+        let c = mc / m;
+        let mut inertia = Matrix3::zeros();
+        for (s, p) in self.segments.iter().zip(poses) {
+            let r = p.rotation.to_rotation_matrix();
+            let d = p.transform_point(&s.com.into()).coords - c;
+            inertia += r.matrix() * s.inertia * r.matrix().transpose()
+                + (Matrix3::identity() * d.norm_squared() - d * d.transpose()) * s.mass;
+        }
+        (m, c, inertia)
+    }
+
+    /// A table of the segments: name, parent, mass (kg), CoM in the segment frame (m),
+    /// principal moments of inertia about the CoM (kg·m², each listed under the segment axis
+    /// its principal axis is closest to), length (m), and merged standard segments.
+    pub fn show(&self) -> String {
+        let mut rows: Vec<[String; 10]> = vec![[
+            "segment", "parent", "mass kg", "com x", "com y", "com z", "I1 kg·m²", "I2", "I3", "length m",
+        ]
+        .map(String::from)];
+        for s in &self.segments {
+            let parent = s.parent.map_or("-".to_string(), |p| self.segments[p].name.clone());
+            let eig = s.inertia.symmetric_eigen();
+            let mut principal = [f64::NAN; 3];
+            let mut order: Vec<usize> = (0..3).collect();
+            order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
+            for &k in &order {
+                let v = eig.eigenvectors.column(k);
+                let mut best = (0..3).filter(|&a| principal[a].is_nan()).collect::<Vec<_>>();
+                best.sort_by(|&a, &b| v[b].abs().total_cmp(&v[a].abs()));
+                if let Some(&a) = best.first() {
+                    principal[a] = eig.eigenvalues[k];
+                }
+            }
+            rows.push([
+                s.name.clone(),
+                parent,
+                format!("{:.4}", s.mass),
+                format!("{:.4}", s.com.x),
+                format!("{:.4}", s.com.y),
+                format!("{:.4}", s.com.z),
+                format!("{:.5}", principal[0]),
+                format!("{:.5}", principal[1]),
+                format!("{:.5}", principal[2]),
+                format!("{:.4}", s.length),
+            ]);
+        }
+        let widths: Vec<usize> = (0..10)
+            .map(|c| rows.iter().map(|r| r[c].chars().count()).max().unwrap_or(0))
+            .collect();
+        let mut out = format!(
+            "model variant {} — {} segments, {} joints, total mass {:.3} kg (I1..I3: principal moments about the CoM, under the segment axis x, y, z they are closest to)\n",
+            self.variant,
+            self.segments.len(),
+            self.joints.len(),
+            self.total_mass()
+        );
+        for (i, r) in rows.iter().enumerate() {
+            let mut line = String::new();
+            for (c, cell) in r.iter().enumerate() {
+                let pad = widths[c] - cell.chars().count();
+                if c < 2 {
+                    line.push_str(cell);
+                    line.push_str(&" ".repeat(pad + 2));
+                } else {
+                    line.push_str(&" ".repeat(pad));
+                    line.push_str(cell);
+                    line.push_str("  ");
+                }
+            }
+            let merged = if i == 0 {
+                "merged".to_string()
+            } else {
+                let s = &self.segments[i - 1];
+                s.merged[1..].join("+")
+            };
+            line.push_str(&merged);
+            out.push_str(line.trim_end());
+            out.push('\n');
+        }
+        out
+    }
 }
