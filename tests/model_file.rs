@@ -154,3 +154,33 @@ fn bad_references_are_errors() {
     let d = parse_model(&text, "m.toml").expect("muscle section accepted");
     assert_eq!(d.muscle.len(), 1);
 }
+
+/// The schema describes the format: it is valid JSON, and every top-level table and every
+/// key of the embedded model's segments and joints is a property the schema names (the
+/// file and its description cannot drift apart silently).
+#[test]
+fn schema_covers_the_standard_model() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/schemas/model.schema.json");
+    let schema: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).expect("schema file"))
+            .expect("schema is JSON");
+    let doc: toml::Table = toml::from_str(STANDARD_MODEL).expect("toml");
+    let props = &schema["properties"];
+    for key in doc.keys() {
+        assert!(props.get(key).is_some(), "schema lacks top-level {key}");
+    }
+    for (table, def) in [
+        ("segment", "segment"),
+        ("joint", "joint"),
+        ("landmark", "landmark"),
+        ("deleva", "deleva_row"),
+        ("variant", "variant"),
+    ] {
+        let known = &schema["$defs"][def]["properties"];
+        for item in doc[table].as_array().expect("array") {
+            for key in item.as_table().expect("table").keys() {
+                assert!(known.get(key).is_some(), "schema {def} lacks {key}");
+            }
+        }
+    }
+}
