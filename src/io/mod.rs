@@ -1,1 +1,26 @@
-//! io stage.
+//! MCAP in and out.
+//!
+//! * [`read_recording`] reads a recording (markers, force plates, poses, subject and plate
+//!   metadata) into a [`crate::recording::Recording`], tolerating damaged and unusual files;
+//!   [`require_channels`] checks that the channels a job needs are there.
+//! * [`OutputWriter`] writes derived channels deterministically and atomically;
+//!   [`write_recording`] writes a recording in the input schemas (synth, fixtures).
+//! * [`inspect`] reports what a file holds.
+//! * [`schema`] embeds every JSON Schema of `schemas/`.
+//!
+//! Channel contract (see `schemas/README.md`): topics `/<stage or body part>/<quantity>`, JSON
+//! messages (`json` / `jsonschema`) whose top-level keys are entities, then quantity, then
+//! component; log time = publish time = sample time, ns.
+
+mod inspect;
+mod json;
+mod provenance;
+mod read;
+mod scan;
+pub mod schema;
+mod write;
+
+pub use inspect::{inspect, ChannelSummary, Inspection, MetadataRecord};
+pub use provenance::Provenance;
+pub use read::{read_recording, require_channels, ReadOptions};
+pub use write::{write_recording, ChannelId, OutputWriter, CHUNK_SIZE, ZSTD_LEVEL};

@@ -1,0 +1,789 @@
+//! Reading an MCAP recording into a [`Recording`].
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use serde_json::Value;
+
+use super::json::{self, FieldError};
+use super::scan::{self, CrcPolicy, RawMessage, Scan};
+use super::schema;
+use crate::recording::{
+    MarkerTrack, PlateGeometry, PlateTrack, PoseTrack, Recording, Sex, Subject,
+};
+use crate::{Error, Result, Warning};
+
+/// Which channels to read. The default finds them by schema name: markers by
+/// `bodyload.MarkerFrame`, plates by `bodyload.ForcePlateSample`, poses by
+/// `foxglove.FrameTransforms` (JSON).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ReadOptions {
+    /// Read markers from this topic (decoded as `bodyload.MarkerFrame`) instead.
+    pub marker_topic: Option<String>,
+    /// Read force plates from these topics (decoded as `bodyload.ForcePlateSample`) instead.
+    pub plate_topics: Vec<String>,
+    /// Read segment poses from this topic (decoded as `foxglove.FrameTransforms`) instead.
+    pub pose_topic: Option<String>,
+}
+
+/// Read a recording: markers, force plates, optional segment poses, subject and plate
+/// metadata.
+///
+/// Tolerates chunked and unchunked files, with or without summary and indexes, zstd, lz4 or no
+/// compression, and messages out of log-time order (sorted per channel, stable). A truncated
+/// file yields every complete message before the cut plus a warning in
+/// [`Recording::warnings`]. Neither markers nor plates are required here (see
+/// [`require_channels`]).
+///
+/// Times: `t0_ns` is the earliest log time of any message in the file; track times are
+/// seconds since then. Exact duplicate messages (same channel, time and bytes) are dropped with
+/// a warning; two different messages at the same time on one track are an error.
+///
+/// Metadata: every record lands in [`Recording::metadata`]; a second, third… record with the
+/// same name is stored as `name#2`, `name#3` (in file order).
+pub fn read_recording(path: &Path, opts: &ReadOptions) -> Result<Recording> {
+    let sc = scan::scan(path, CrcPolicy::Fail)?;
+    if sc.messages.is_empty() {
+        let trunc = if sc.warnings.is_empty() {
+            String::new()
+        } else {
+            format!(
+                " ({})",
+                sc.warnings
+                    .iter()
+                    .map(|w| w.message.as_str())
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            )
+        };
+        return Err(Error::EmptyRecording {
+            path: path.to_path_buf(),
+            what: format!(
+                "the recording holds no messages (channels: {}){trunc}; nothing to analyse",
+                sc.topic_list()
+            ),
+        });
+    }
+    let t0_ns = sc.messages.iter().map(|m| m.log_time).min().unwrap_or(0);
+    let ctx = Ctx {
+        path: path.to_path_buf(),
+        t0_ns,
+    };
+    let mut rec = Recording {
+        source: path.display().to_string(),
+        t0_ns,
+        warnings: sc.warnings.clone(),
+        ..Recording::default()
+    };
+
+    // Markers.
+    let marker_topics = select(
+        &sc,
+        opts.marker_topic.as_deref(),
+        schema::MARKER_FRAME,
+        "marker",
+    )?;
+    if marker_topics.len() > 1 {
+        return Err(Error::BadOption(format!(
+            "{}: several marker channels ({}); choose one with --topics",
+            path.display(),
+            marker_topics.join(", ")
+        )));
+    }
+    if let Some(topic) = marker_topics.first() {
+        let msgs = messages_on(&sc, &ctx, topic, &mut rec.warnings)?;
+        rec.markers = Some(decode_markers(&ctx, topic, &msgs)?);
+    }
+
+    // Plates.
+    let plate_topics: Vec<String> = if opts.plate_topics.is_empty() {
+        select(&sc, None, schema::FORCE_PLATE_SAMPLE, "force plate")?
+    } else {
+        let mut v = Vec::new();
+        for t in &opts.plate_topics {
+            v.extend(select(
+                &sc,
+                Some(t),
+                schema::FORCE_PLATE_SAMPLE,
+                "force plate",
+            )?);
+        }
+        v
+    };
+    for topic in &plate_topics {
+        let msgs = messages_on(&sc, &ctx, topic, &mut rec.warnings)?;
+        rec.plates
+            .extend(decode_plates(&ctx, topic, &msgs, &mut rec.warnings)?);
+    }
+
+    // Poses.
+    let pose_topics = select(
+        &sc,
+        opts.pose_topic.as_deref(),
+        schema::FRAME_TRANSFORMS,
+        "pose",
+    )?;
+    if pose_topics.len() > 1 {
+        return Err(Error::BadOption(format!(
+            "{}: several segment-pose channels ({}); choose one with --topics",
+            path.display(),
+            pose_topics.join(", ")
+        )));
+    }
+    if let Some(topic) = pose_topics.first() {
+        let msgs = messages_on(&sc, &ctx, topic, &mut rec.warnings)?;
+        rec.poses = Some(decode_poses(&ctx, topic, &msgs)?);
+    }
+
+    // Metadata.
+    let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
+    for (name, map) in &sc.metadata {
+        let n = counts.entry(name.as_str()).or_insert(0);
+        *n += 1;
+        let key = if *n == 1 {
+            name.clone()
+        } else {
+            format!("{name}#{n}")
+        };
+        rec.metadata.insert(key, map.clone());
+        if name == schema::SUBJECT {
+            if rec.subject.is_some() {
+                return Err(bad_meta(
+                    path,
+                    name,
+                    "the recording has two subject records; keep one",
+                ));
+            }
+            rec.subject = Some(parse_subject(path, map)?);
+        } else if name == schema::FORCE_PLATE {
+            let g = parse_plate(path, map)?;
+            if rec.plate_geometry.iter().any(|p| p.plate == g.plate) {
+                return Err(bad_meta(
+                    path,
+                    name,
+                    &format!(
+                        "plate {:?} is described twice; keep one record per plate",
+                        g.plate
+                    ),
+                ));
+            }
+            rec.plate_geometry.push(g);
+        }
+    }
+    Ok(rec)
+}
+
+/// Check that a recording has the channels a job needs; the error lists the topics the file
+/// has (it re-reads the file's channel list, only when something is missing).
+pub fn require_channels(rec: &Recording, need_markers: bool, need_plates: bool) -> Result<()> {
+    let missing = if need_markers && rec.markers.is_none() {
+        Some((
+            "marker",
+            format!(
+                "bodyload reads markers from a channel with schema {}; if yours has another \
+                 schema name, name its topic with --topics",
+                schema::MARKER_FRAME
+            ),
+        ))
+    } else if need_plates && rec.plates.is_empty() {
+        Some((
+            "force plate",
+            format!(
+                "bodyload reads force plates from channels with schema {}; if yours have \
+                 another schema name, name their topics with --topics",
+                schema::FORCE_PLATE_SAMPLE
+            ),
+        ))
+    } else {
+        None
+    };
+    let Some((role, hint)) = missing else {
+        return Ok(());
+    };
+    let path = PathBuf::from(&rec.source);
+    let available = match scan::scan(&path, CrcPolicy::Warn) {
+        Ok(sc) => sc.topic_list(),
+        Err(e) => format!("(could not list them: {e})"),
+    };
+    Err(Error::MissingChannel {
+        path,
+        role: role.to_string(),
+        available,
+        hint,
+    })
+}
+
+struct Ctx {
+    path: PathBuf,
+    t0_ns: u64,
+}
+
+impl Ctx {
+    fn t(&self, log_time: u64) -> f64 {
+        log_time.saturating_sub(self.t0_ns) as f64 * 1e-9
+    }
+    fn bad_message(&self, topic: &str, log_time: u64, what: String) -> Error {
+        Error::BadMessage {
+            path: self.path.clone(),
+            topic: topic.to_string(),
+            time_s: self.t(log_time),
+            what,
+        }
+    }
+    fn field_error(&self, topic: &str, log_time: u64, e: FieldError, ctx: &str) -> Error {
+        match e {
+            FieldError::Shape(what) => self.bad_message(topic, log_time, format!("{ctx}{what}")),
+            FieldError::NonFinite { field, token } => Error::BadValue {
+                path: self.path.clone(),
+                topic: topic.to_string(),
+                field,
+                time_s: self.t(log_time),
+                what: format!(
+                    "{ctx}the value is {token}, not a finite number; fix or drop the sample at \
+                     the source (bodyload treats a missing marker as absent or null, never NaN)"
+                ),
+            },
+        }
+    }
+}
+
+fn bad_meta(path: &Path, name: &str, what: &str) -> Error {
+    Error::BadMetadata {
+        path: path.to_path_buf(),
+        name: name.to_string(),
+        what: what.to_string(),
+    }
+}
+
+/// The topics to read for one role: the named one (which must exist), or every topic whose
+/// schema name is `schema_name`.
+fn select(sc: &Scan, topic: Option<&str>, schema_name: &str, role: &str) -> Result<Vec<String>> {
+    let mut found: Vec<String> = Vec::new();
+    for ch in sc.channels.values() {
+        let hit = match topic {
+            Some(t) => ch.topic == t,
+            None => sc.schema_of(ch).is_some_and(|s| s.name == schema_name),
+        };
+        if hit && !found.contains(&ch.topic) {
+            found.push(ch.topic.clone());
+        }
+    }
+    if let (Some(t), true) = (topic, found.is_empty()) {
+        return Err(Error::MissingChannel {
+            path: sc.path.clone(),
+            role: format!("{role} (topic {t:?})"),
+            available: sc.topic_list(),
+            hint: "check the topic name given with --topics".to_string(),
+        });
+    }
+    Ok(found)
+}
+
+/// The messages of a topic, sorted by log time (stable, so file order breaks ties), checked
+/// to be JSON, with exact duplicates dropped (warning). Equal times with different content are
+/// left for the per-track check (several plates may share a topic and a time).
+fn messages_on<'a>(
+    sc: &'a Scan,
+    ctx: &Ctx,
+    topic: &str,
+    warnings: &mut Vec<Warning>,
+) -> Result<Vec<&'a RawMessage>> {
+    let ids: Vec<u16> = sc
+        .channels
+        .iter()
+        .filter(|(_, c)| c.topic == topic)
+        .map(|(id, _)| *id)
+        .collect();
+    for id in &ids {
+        let ch = &sc.channels[id];
+        if ch.message_encoding != schema::MESSAGE_ENCODING {
+            let first = sc
+                .messages
+                .iter()
+                .find(|m| m.channel_id == *id)
+                .map(|m| m.log_time)
+                .unwrap_or(ctx.t0_ns);
+            return Err(ctx.bad_message(
+                topic,
+                first,
+                format!(
+                    "the channel's message encoding is {:?}; bodyload reads JSON channels \
+                     (message encoding \"json\")",
+                    ch.message_encoding
+                ),
+            ));
+        }
+    }
+    let mut msgs: Vec<&RawMessage> = sc
+        .messages
+        .iter()
+        .filter(|m| ids.contains(&m.channel_id))
+        .collect();
+    let out_of_order = msgs
+        .windows(2)
+        .filter(|w| w[1].log_time < w[0].log_time)
+        .count();
+    if out_of_order > 0 {
+        warnings.push(Warning {
+            topic: Some(topic.to_string()),
+            time_s: None,
+            message: format!(
+                "{out_of_order} messages were out of log-time order in the file; sorted by log \
+                 time"
+            ),
+        });
+    }
+    msgs.sort_by_key(|m| m.log_time);
+    let mut dropped = 0usize;
+    let mut first_dup = None;
+    let mut kept: Vec<&RawMessage> = Vec::with_capacity(msgs.len());
+    for m in msgs {
+        if let Some(prev) = kept.last() {
+            if prev.log_time == m.log_time && prev.data == m.data {
+                dropped += 1;
+                first_dup.get_or_insert(m.log_time);
+                continue;
+            }
+        }
+        kept.push(m);
+    }
+    if let Some(t) = first_dup {
+        warnings.push(Warning {
+            topic: Some(topic.to_string()),
+            time_s: Some(ctx.t(t)),
+            message: format!(
+                "dropped {dropped} exact duplicate messages (same log time and content)"
+            ),
+        });
+    }
+    Ok(kept)
+}
+
+fn dup_error(ctx: &Ctx, topic: &str, log_time: u64, what: &str) -> Error {
+    Error::BadTimestamps {
+        path: ctx.path.clone(),
+        topic: topic.to_string(),
+        time_s: ctx.t(log_time),
+        what: format!("two different {what} have the same log time {log_time} ns"),
+    }
+}
+
+fn parse_json(ctx: &Ctx, topic: &str, m: &RawMessage) -> Result<Value> {
+    json::parse(&m.data).map_err(|e| ctx.bad_message(topic, m.log_time, e))
+}
+
+/// Decode `bodyload.MarkerFrame` messages: union of marker names in first-seen order; a marker
+/// absent or null in a frame is NaN there.
+fn decode_markers(ctx: &Ctx, topic: &str, msgs: &[&RawMessage]) -> Result<MarkerTrack> {
+    let mut names: Vec<String> = Vec::new();
+    let mut index: BTreeMap<String, usize> = BTreeMap::new();
+    let mut frames: Vec<Vec<(usize, Vector3<f64>)>> = Vec::with_capacity(msgs.len());
+    let mut times = Vec::with_capacity(msgs.len());
+    let mut last: Option<u64> = None;
+    for m in msgs {
+        if last == Some(m.log_time) {
+            return Err(dup_error(ctx, topic, m.log_time, "marker frames"));
+        }
+        last = Some(m.log_time);
+        let v = parse_json(ctx, topic, m)?;
+        let Value::Object(obj) = v else {
+            return Err(ctx.bad_message(
+                topic,
+                m.log_time,
+                format!(
+                    "a {} message must be a JSON object of marker name → {{x, y, z}} or null, \
+                     found {}",
+                    schema::MARKER_FRAME,
+                    json::snippet(&v)
+                ),
+            ));
+        };
+        let mut frame = Vec::with_capacity(obj.len());
+        for (name, val) in &obj {
+            let i = match index.get(name) {
+                Some(&i) => i,
+                None => {
+                    names.push(name.clone());
+                    index.insert(name.clone(), names.len() - 1);
+                    names.len() - 1
+                }
+            };
+            if val.is_null() {
+                continue;
+            }
+            let p = json::vec3(Some(val), name).map_err(|e| {
+                ctx.field_error(topic, m.log_time, e, &format!("marker {name:?}: "))
+            })?;
+            frame.push((i, Vector3::new(p[0], p[1], p[2])));
+        }
+        frames.push(frame);
+        times.push(ctx.t(m.log_time));
+    }
+    let n = names.len();
+    let nan = Vector3::repeat(f64::NAN);
+    let mut positions = vec![nan; n * frames.len()];
+    for (f, frame) in frames.iter().enumerate() {
+        for (i, p) in frame {
+            positions[f * n + i] = *p;
+        }
+    }
+    Ok(MarkerTrack {
+        topic: topic.to_string(),
+        names,
+        times,
+        positions,
+    })
+}
+
+/// Decode `bodyload.ForcePlateSample` messages into one track per plate id (first-seen order).
+fn decode_plates(
+    ctx: &Ctx,
+    topic: &str,
+    msgs: &[&RawMessage],
+    warnings: &mut Vec<Warning>,
+) -> Result<Vec<PlateTrack>> {
+    let mut tracks: Vec<PlateTrack> = Vec::new();
+    let mut last: Vec<(u64, &[u8])> = Vec::new();
+    let mut dropped = 0usize;
+    for m in msgs {
+        let v = parse_json(ctx, topic, m)?;
+        let Value::Object(obj) = &v else {
+            return Err(ctx.bad_message(
+                topic,
+                m.log_time,
+                format!(
+                    "a {} message must be a JSON object {{plate, force, moment}}, found {}",
+                    schema::FORCE_PLATE_SAMPLE,
+                    json::snippet(&v)
+                ),
+            ));
+        };
+        let plate = match obj.get("plate") {
+            Some(Value::String(s)) => s.clone(),
+            other => {
+                return Err(ctx.bad_message(
+                    topic,
+                    m.log_time,
+                    format!(
+                        "field plate should be the plate id (a string), found {}",
+                        other.map(json::snippet).unwrap_or_else(|| "nothing".into())
+                    ),
+                ))
+            }
+        };
+        let ectx = format!("plate {plate:?}: ");
+        let f = json::vec3(obj.get("force"), "force")
+            .map_err(|e| ctx.field_error(topic, m.log_time, e, &ectx))?;
+        let mo = json::vec3(obj.get("moment"), "moment")
+            .map_err(|e| ctx.field_error(topic, m.log_time, e, &ectx))?;
+        let k = match tracks.iter().position(|t| t.plate == plate) {
+            Some(k) => k,
+            None => {
+                tracks.push(PlateTrack {
+                    topic: topic.to_string(),
+                    plate: plate.clone(),
+                    times: Vec::new(),
+                    force: Vec::new(),
+                    moment: Vec::new(),
+                });
+                last.push((u64::MAX, &[]));
+                tracks.len() - 1
+            }
+        };
+        if last[k].0 == m.log_time {
+            // The topic-level pass dropped byte-identical neighbours; a plate's duplicate can
+            // still hide behind another plate's sample at the same time.
+            if last[k].1 == m.data.as_slice() {
+                dropped += 1;
+                continue;
+            }
+            return Err(dup_error(
+                ctx,
+                topic,
+                m.log_time,
+                &format!("samples of plate {plate:?}"),
+            ));
+        }
+        last[k] = (m.log_time, &m.data);
+        let t = &mut tracks[k];
+        t.times.push(ctx.t(m.log_time));
+        t.force.push(Vector3::new(f[0], f[1], f[2]));
+        t.moment.push(Vector3::new(mo[0], mo[1], mo[2]));
+    }
+    if dropped > 0 {
+        warnings.push(Warning {
+            topic: Some(topic.to_string()),
+            time_s: None,
+            message: format!("dropped {dropped} exact duplicate plate samples"),
+        });
+    }
+    Ok(tracks)
+}
+
+/// Decode `foxglove.FrameTransforms` messages: one pose per segment (child_frame_id), all
+/// relative to one root frame (the lab). The message's log time is the sample time (the
+/// transforms' own timestamps are not used). A segment absent from a frame has NaN origin and
+/// rotation there.
+fn decode_poses(ctx: &Ctx, topic: &str, msgs: &[&RawMessage]) -> Result<PoseTrack> {
+    let mut segments: Vec<String> = Vec::new();
+    let mut root: Option<String> = None;
+    let mut frames: Vec<Vec<(usize, Vector3<f64>, UnitQuaternion<f64>)>> = Vec::new();
+    let mut times = Vec::new();
+    let mut last: Option<u64> = None;
+    for m in msgs {
+        if last == Some(m.log_time) {
+            return Err(dup_error(ctx, topic, m.log_time, "pose messages"));
+        }
+        last = Some(m.log_time);
+        let v = parse_json(ctx, topic, m)?;
+        let Some(list) = v.get("transforms").and_then(Value::as_array) else {
+            return Err(ctx.bad_message(
+                topic,
+                m.log_time,
+                format!(
+                    "a {} message must be an object with a \"transforms\" array, found {}",
+                    schema::FRAME_TRANSFORMS,
+                    json::snippet(&v)
+                ),
+            ));
+        };
+        let mut frame = Vec::with_capacity(list.len());
+        for (k, tf) in list.iter().enumerate() {
+            let field = |name: &str| -> Result<String> {
+                match tf.get(name) {
+                    Some(Value::String(s)) => Ok(s.clone()),
+                    _ => Err(ctx.bad_message(
+                        topic,
+                        m.log_time,
+                        format!("transforms[{k}].{name} should be a string"),
+                    )),
+                }
+            };
+            let child = field("child_frame_id")?;
+            let parent = field("parent_frame_id")?;
+            match &root {
+                None => root = Some(parent.clone()),
+                Some(r) if *r != parent => {
+                    return Err(ctx.bad_message(
+                        topic,
+                        m.log_time,
+                        format!(
+                            "segment {child:?} is given relative to frame {parent:?}, but the \
+                             others relative to {r:?}; bodyload needs every segment pose in \
+                             the lab frame"
+                        ),
+                    ))
+                }
+                Some(_) => {}
+            }
+            let ectx = format!("segment {child:?}: ");
+            let tr = json::vec3(tf.get("translation"), &format!("{child}.translation"))
+                .map_err(|e| ctx.field_error(topic, m.log_time, e, &ectx))?;
+            let rot = tf.get("rotation");
+            let rpath = format!("{child}.rotation");
+            let q = match rot {
+                Some(Value::Object(o)) => {
+                    let c = |n: &str| json::number(o.get(n), &format!("{rpath}.{n}"));
+                    let q = (|| Ok::<_, FieldError>([c("x")?, c("y")?, c("z")?, c("w")?]))()
+                        .map_err(|e| ctx.field_error(topic, m.log_time, e, &ectx))?;
+                    Quaternion::new(q[3], q[0], q[1], q[2])
+                }
+                _ => {
+                    return Err(ctx.bad_message(
+                        topic,
+                        m.log_time,
+                        format!("{ectx}rotation should be an object {{x, y, z, w}}"),
+                    ))
+                }
+            };
+            let norm = q.norm();
+            if (norm - 1.0).abs() > 1e-3 {
+                return Err(Error::BadValue {
+                    path: ctx.path.clone(),
+                    topic: topic.to_string(),
+                    field: rpath,
+                    time_s: ctx.t(m.log_time),
+                    what: format!(
+                        "{ectx}the rotation quaternion has norm {norm}, not 1 (±1e-3); it is \
+                         not a rotation"
+                    ),
+                });
+            }
+            let i = match segments.iter().position(|s| *s == child) {
+                Some(i) => i,
+                None => {
+                    segments.push(child.clone());
+                    segments.len() - 1
+                }
+            };
+            frame.push((
+                i,
+                Vector3::new(tr[0], tr[1], tr[2]),
+                UnitQuaternion::from_quaternion(q),
+            ));
+        }
+        frames.push(frame);
+        times.push(ctx.t(m.log_time));
+    }
+    let n = segments.len();
+    let nan_q =
+        UnitQuaternion::new_unchecked(Quaternion::new(f64::NAN, f64::NAN, f64::NAN, f64::NAN));
+    let mut origins = vec![Vector3::repeat(f64::NAN); n * frames.len()];
+    let mut rotations = vec![nan_q; n * frames.len()];
+    for (f, frame) in frames.iter().enumerate() {
+        for (i, o, q) in frame {
+            origins[f * n + i] = *o;
+            rotations[f * n + i] = *q;
+        }
+    }
+    Ok(PoseTrack {
+        topic: topic.to_string(),
+        segments,
+        times,
+        origins,
+        rotations,
+    })
+}
+
+/// A positive finite number from a metadata value.
+fn meta_number(path: &Path, name: &str, map: &BTreeMap<String, String>, key: &str) -> Result<f64> {
+    let raw = map.get(key).ok_or_else(|| {
+        bad_meta(
+            path,
+            name,
+            &format!("key {key:?} is missing (keys there: {})", keys(map)),
+        )
+    })?;
+    let x: f64 = raw.trim().parse().map_err(|_| {
+        bad_meta(
+            path,
+            name,
+            &format!("key {key:?} should be a number, found {raw:?}"),
+        )
+    })?;
+    if !x.is_finite() || x <= 0.0 {
+        return Err(bad_meta(
+            path,
+            name,
+            &format!("key {key:?} must be a positive finite number, found {raw:?}"),
+        ));
+    }
+    Ok(x)
+}
+
+fn keys(map: &BTreeMap<String, String>) -> String {
+    if map.is_empty() {
+        "none".into()
+    } else {
+        map.keys().cloned().collect::<Vec<_>>().join(", ")
+    }
+}
+
+/// `bodyload.subject`: stature_m, mass_kg (positive), sex.
+fn parse_subject(path: &Path, map: &BTreeMap<String, String>) -> Result<Subject> {
+    let name = schema::SUBJECT;
+    let stature = meta_number(path, name, map, "stature_m")?;
+    let mass = meta_number(path, name, map, "mass_kg")?;
+    if stature > 3.0 {
+        return Err(bad_meta(
+            path,
+            name,
+            &format!("key \"stature_m\" is {stature} m; stature is in metres (e.g. 1.75)"),
+        ));
+    }
+    let sex_raw = map.get("sex").ok_or_else(|| {
+        bad_meta(
+            path,
+            name,
+            &format!("key \"sex\" is missing (keys there: {})", keys(map)),
+        )
+    })?;
+    let sex: Sex = sex_raw
+        .parse()
+        .map_err(|e: String| bad_meta(path, name, &format!("key \"sex\": {e}")))?;
+    Ok(Subject { stature, mass, sex })
+}
+
+/// A JSON array of `n` finite numbers from a metadata value.
+fn meta_array(
+    path: &Path,
+    plate: &str,
+    map: &BTreeMap<String, String>,
+    key: &str,
+    n: usize,
+) -> Result<Vec<f64>> {
+    let name = schema::FORCE_PLATE;
+    let what = |w: String| bad_meta(path, name, &format!("plate {plate:?}, key {key:?}: {w}"));
+    let raw = map
+        .get(key)
+        .ok_or_else(|| what(format!("missing (keys there: {})", keys(map))))?;
+    let v = json::parse(raw.as_bytes()).map_err(what)?;
+    let flat: Vec<&Value> = match &v {
+        Value::Array(a) if key == "corners" => a
+            .iter()
+            .flat_map(|c| {
+                c.as_array()
+                    .map(|x| x.iter().collect::<Vec<_>>())
+                    .unwrap_or_else(|| vec![c])
+            })
+            .collect(),
+        Value::Array(a) => a.iter().collect(),
+        _ => Vec::new(),
+    };
+    let shape = if key == "corners" {
+        "[[x, y, z] × 4]".to_string()
+    } else {
+        format!("an array of {n} numbers")
+    };
+    if flat.len() != n || (key == "corners" && v.as_array().map(|a| a.len()) != Some(4)) {
+        return Err(what(format!("should be {shape}, found {raw}")));
+    }
+    flat.iter()
+        .map(|x| {
+            x.as_f64()
+                .filter(|f| f.is_finite())
+                .ok_or_else(|| what(format!("should be {shape} of finite numbers, found {raw}")))
+        })
+        .collect()
+}
+
+/// `bodyload.force_plate`: plate, origin, rotation (plate → lab), corners.
+fn parse_plate(path: &Path, map: &BTreeMap<String, String>) -> Result<PlateGeometry> {
+    let plate = map
+        .get("plate")
+        .filter(|p| !p.is_empty())
+        .ok_or_else(|| {
+            bad_meta(
+                path,
+                schema::FORCE_PLATE,
+                &format!(
+                    "key \"plate\" (the plate id) is missing (keys there: {})",
+                    keys(map)
+                ),
+            )
+        })?
+        .clone();
+    let o = meta_array(path, &plate, map, "origin", 3)?;
+    let r = meta_array(path, &plate, map, "rotation", 4)?;
+    let c = meta_array(path, &plate, map, "corners", 12)?;
+    let q = Quaternion::new(r[3], r[0], r[1], r[2]);
+    if (q.norm() - 1.0).abs() > 1e-3 {
+        return Err(bad_meta(
+            path,
+            schema::FORCE_PLATE,
+            &format!(
+                "plate {plate:?}, key \"rotation\": the quaternion [x, y, z, w] has norm {}, not \
+                 1 (±1e-3)",
+                q.norm()
+            ),
+        ));
+    }
+    let corner = |k: usize| Vector3::new(c[3 * k], c[3 * k + 1], c[3 * k + 2]);
+    Ok(PlateGeometry {
+        plate,
+        origin: Vector3::new(o[0], o[1], o[2]),
+        rotation: UnitQuaternion::from_quaternion(q),
+        corners: [corner(0), corner(1), corner(2), corner(3)],
+    })
+}

@@ -1,0 +1,174 @@
+//! The JSON Schemas of every channel and metadata record bodyload reads or writes, embedded
+//! from `schemas/` so that the writer writes exactly the committed file text.
+//!
+//! Adding an output schema is two lines: a `schema!` line below and its entry in [`ALL`]
+//! (a test checks that every file under `schemas/` is listed there, and the other way round).
+
+/// Schema encoding of every bodyload schema (MCAP well-known encoding).
+pub const SCHEMA_ENCODING: &str = "jsonschema";
+/// Message encoding of every bodyload channel (MCAP well-known encoding).
+pub const MESSAGE_ENCODING: &str = "json";
+
+/// Declares a schema: its name constant and its text constant (`include_str!` of the file).
+macro_rules! schema {
+    ($name_const:ident, $text_const:ident, $name:literal, $file:literal) => {
+        #[doc = concat!("Schema name `", $name, "`.")]
+        pub const $name_const: &str = $name;
+        #[doc = concat!("JSON Schema text of `", $name, "` (`schemas/", $file, "`).")]
+        pub const $text_const: &str = include_str!(concat!("../../schemas/", $file));
+    };
+}
+
+// Input channels.
+schema!(
+    MARKER_FRAME,
+    MARKER_FRAME_SCHEMA,
+    "bodyload.MarkerFrame",
+    "input/bodyload.MarkerFrame.schema.json"
+);
+schema!(
+    FORCE_PLATE_SAMPLE,
+    FORCE_PLATE_SAMPLE_SCHEMA,
+    "bodyload.ForcePlateSample",
+    "input/bodyload.ForcePlateSample.schema.json"
+);
+schema!(
+    FRAME_TRANSFORMS,
+    FRAME_TRANSFORMS_SCHEMA,
+    "foxglove.FrameTransforms",
+    "input/foxglove.FrameTransforms.schema.json"
+);
+// Output channels.
+schema!(
+    CONDITIONED_MARKERS,
+    CONDITIONED_MARKERS_SCHEMA,
+    "bodyload.ConditionedMarkers",
+    "output/bodyload.ConditionedMarkers.schema.json"
+);
+schema!(
+    CONDITIONED_WRENCHES,
+    CONDITIONED_WRENCHES_SCHEMA,
+    "bodyload.ConditionedWrenches",
+    "output/bodyload.ConditionedWrenches.schema.json"
+);
+// Metadata records (the schema describes the record's key/value map).
+schema!(
+    SUBJECT,
+    SUBJECT_SCHEMA,
+    "bodyload.subject",
+    "metadata/bodyload.subject.schema.json"
+);
+schema!(
+    FORCE_PLATE,
+    FORCE_PLATE_SCHEMA,
+    "bodyload.force_plate",
+    "metadata/bodyload.force_plate.schema.json"
+);
+schema!(
+    PROVENANCE,
+    PROVENANCE_SCHEMA,
+    "bodyload.provenance",
+    "metadata/bodyload.provenance.schema.json"
+);
+
+/// Every embedded schema: (name, file under `schemas/`, text).
+pub const ALL: &[(&str, &str, &str)] = &[
+    (
+        MARKER_FRAME,
+        "input/bodyload.MarkerFrame.schema.json",
+        MARKER_FRAME_SCHEMA,
+    ),
+    (
+        FORCE_PLATE_SAMPLE,
+        "input/bodyload.ForcePlateSample.schema.json",
+        FORCE_PLATE_SAMPLE_SCHEMA,
+    ),
+    (
+        FRAME_TRANSFORMS,
+        "input/foxglove.FrameTransforms.schema.json",
+        FRAME_TRANSFORMS_SCHEMA,
+    ),
+    (
+        CONDITIONED_MARKERS,
+        "output/bodyload.ConditionedMarkers.schema.json",
+        CONDITIONED_MARKERS_SCHEMA,
+    ),
+    (
+        CONDITIONED_WRENCHES,
+        "output/bodyload.ConditionedWrenches.schema.json",
+        CONDITIONED_WRENCHES_SCHEMA,
+    ),
+    (
+        SUBJECT,
+        "metadata/bodyload.subject.schema.json",
+        SUBJECT_SCHEMA,
+    ),
+    (
+        FORCE_PLATE,
+        "metadata/bodyload.force_plate.schema.json",
+        FORCE_PLATE_SCHEMA,
+    ),
+    (
+        PROVENANCE,
+        "metadata/bodyload.provenance.schema.json",
+        PROVENANCE_SCHEMA,
+    ),
+];
+
+/// The schema text for a schema name, if bodyload has it.
+pub fn schema_text(name: &str) -> Option<&'static str> {
+    ALL.iter().find(|(n, _, _)| *n == name).map(|(_, _, t)| *t)
+}
+
+/// Default topics (the user can choose others with `--topics`).
+pub mod topics {
+    /// Input marker frames.
+    pub const MARKERS: &str = "/markers";
+    /// Input force-plate samples: `/plates/<plate id>` by default (any topic is read).
+    pub const PLATES_PREFIX: &str = "/plates/";
+    /// Input segment poses.
+    pub const POSES: &str = "/segments/poses";
+    /// Conditioned markers (plot path `/markers/conditioned.RASI.velocity.x`).
+    pub const CONDITIONED_MARKERS: &str = "/markers/conditioned";
+    /// Conditioned plate wrenches (plot path `/plates/conditioned.FP1.force.z`).
+    pub const CONDITIONED_WRENCHES: &str = "/plates/conditioned";
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every embedded schema is valid JSON whose `title` is its schema name, and the embedded
+    /// set equals the set of files under `schemas/` (so none is forgotten in `ALL`).
+    #[test]
+    fn embedded_schemas_match_files() {
+        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/schemas");
+        let mut on_disk = Vec::new();
+        for sub in ["input", "output", "metadata"] {
+            for e in std::fs::read_dir(format!("{root}/{sub}")).unwrap() {
+                let name = e.unwrap().file_name().into_string().unwrap();
+                if name.ends_with(".json") {
+                    on_disk.push(format!("{sub}/{name}"));
+                }
+            }
+        }
+        on_disk.sort();
+        let mut listed: Vec<String> = ALL.iter().map(|(_, f, _)| f.to_string()).collect();
+        listed.sort();
+        assert_eq!(on_disk, listed);
+        for (name, file, text) in ALL {
+            let v: serde_json::Value = serde_json::from_str(text).unwrap();
+            assert_eq!(v["title"], *name, "{file}");
+            assert_eq!(
+                std::fs::read_to_string(format!("{root}/{file}")).unwrap(),
+                *text
+            );
+            assert!(
+                file.contains(name),
+                "file name {file} should contain {name}"
+            );
+        }
+        assert_eq!(schema_text(MARKER_FRAME), Some(MARKER_FRAME_SCHEMA));
+        assert_eq!(schema_text("nope"), None);
+    }
+}
