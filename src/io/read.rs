@@ -521,6 +521,9 @@ fn decode_plates(
     Ok(tracks)
 }
 
+/// One segment's pose in one frame: (segment index, origin m, rotation segment → lab).
+type SegmentPose = (usize, Vector3<f64>, UnitQuaternion<f64>);
+
 /// Decode `foxglove.FrameTransforms` messages: one pose per segment (child_frame_id), all
 /// relative to one root frame (the lab). The message's log time is the sample time (the
 /// transforms' own timestamps are not used). A segment absent from a frame has NaN origin and
@@ -528,7 +531,7 @@ fn decode_plates(
 fn decode_poses(ctx: &Ctx, topic: &str, msgs: &[&RawMessage]) -> Result<PoseTrack> {
     let mut segments: Vec<String> = Vec::new();
     let mut root: Option<String> = None;
-    let mut frames: Vec<Vec<(usize, Vector3<f64>, UnitQuaternion<f64>)>> = Vec::new();
+    let mut frames: Vec<Vec<SegmentPose>> = Vec::new();
     let mut times = Vec::new();
     let mut last: Option<u64> = None;
     for m in msgs {
