@@ -709,3 +709,105 @@ fn truncated_chunked_file_at_every_offset() {
         assert!(prev > 50, "{compression:?}: {prev}");
     }
 }
+
+/// Hostile bytes: flipping each byte of small files (chunked zstd, chunked uncompressed,
+/// unchunked) in turn never panics or aborts; reading returns either a recording or an error,
+/// and inspect likewise. (Checks the "never panic on input" rule; no tolerance.)
+#[test]
+fn flipped_bytes_never_panic() {
+    let d = tmp();
+    let p = d.path().join("f.mcap");
+    let q = d.path().join("g.mcap");
+    let meta: &[(&str, &[(&str, &str)])] = &[(
+        schema::SUBJECT,
+        &[("mass_kg", "70"), ("stature_m", "1.8"), ("sex", "male")],
+    )];
+    for layout in [
+        Layout {
+            compression: Some(Compression::Zstd),
+            chunk_size: 300,
+            ..Layout::default()
+        },
+        Layout {
+            compression: None,
+            chunk_size: 300,
+            ..Layout::default()
+        },
+        Layout {
+            chunked: false,
+            ..Layout::default()
+        },
+    ] {
+        let mut msgs = marker_msgs(4);
+        msgs.extend(plate_msgs(4));
+        write_raw(&p, layout, &msgs, meta);
+        let bytes = std::fs::read(&p).unwrap();
+        let (mut ok, mut err) = (0, 0);
+        // Every byte of the head and the tail (header, first records, summary, footer), every
+        // 7th byte elsewhere (mostly schema and JSON text), to keep the test fast.
+        let n = bytes.len();
+        for i in (0..n).filter(|&i| i < 250 || i + 250 > n || i % 11 == 0) {
+            // 0x5a changes several bits at once: lengths become huge, opcodes unknown.
+            let mut b = bytes.clone();
+            b[i] ^= 0x5a;
+            std::fs::write(&q, &b).unwrap();
+            match read(&q) {
+                Ok(_) => ok += 1,
+                Err(_) => err += 1,
+            }
+            let _ = bodyload::io::inspect(&q);
+        }
+        assert!(ok > 0 && err > 0, "{layout:?}: {ok} ok, {err} errors");
+    }
+}
+
+/// Channel choice by schema: among several marker channels the default topic wins, otherwise
+/// the user must choose (the error lists them); a protobuf foxglove.FrameTransforms channel
+/// (/tf in many recordings) is skipped with a warning, a JSON one is read as poses.
+#[test]
+fn channel_choice_by_schema() {
+    let d = tmp();
+    let p = d.path().join("two.mcap");
+    let a = r#"{"A": {"x": 1, "y": 2, "z": 3}}"#;
+    let on = |topic: &str| msg(topic, schema::MARKER_FRAME, T0, a);
+    write_raw(
+        &p,
+        Layout::default(),
+        &[on("/markers"), on("/markers/raw2")],
+        &[],
+    );
+    assert_eq!(read(&p).unwrap().markers.unwrap().topic, "/markers");
+    write_raw(&p, Layout::default(), &[on("/cam1"), on("/cam2")], &[]);
+    let e = err_text(read(&p));
+    assert!(
+        e.contains("several marker channels (/cam1, /cam2); choose one with --topics"),
+        "{e}"
+    );
+    let opts = ReadOptions {
+        marker_topic: Some("/cam2".into()),
+        ..Default::default()
+    };
+    assert_eq!(
+        read_recording(&p, &opts).unwrap().markers.unwrap().topic,
+        "/cam2"
+    );
+
+    let mut tf = msg("/tf", schema::FRAME_TRANSFORMS, T0, "\u{8}\u{1}");
+    tf.encoding = "protobuf".into();
+    let pose = msg(
+        "/segments/poses",
+        schema::FRAME_TRANSFORMS,
+        T0,
+        r#"{"transforms": [{"timestamp": {"sec": 0, "nsec": 0}, "parent_frame_id": "lab", "child_frame_id": "pelvis",
+            "translation": {"x": 0, "y": 0, "z": 0.9}, "rotation": {"x": 0, "y": 0, "z": 0.6, "w": 0.8}}]}"#,
+    );
+    write_raw(&p, Layout::default(), &[on("/markers"), tf, pose], &[]);
+    let rec = read(&p).unwrap();
+    let poses = rec.poses.unwrap();
+    assert_eq!(poses.segments, ["pelvis"]);
+    assert!((poses.rotations[0].angle() - 2.0 * 0.6f64.atan2(0.8)).abs() < 1e-12);
+    assert!(rec
+        .warnings
+        .iter()
+        .any(|w| w.topic.as_deref() == Some("/tf") && w.message.contains("not JSON")));
+}

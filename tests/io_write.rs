@@ -62,6 +62,30 @@ fn output_is_deterministic() {
         Some(format!("bodyload {}", bodyload::VERSION).as_str())
     );
     assert_eq!(ins.compressions, ["zstd"]);
+    // Several chunks (> CHUNK_SIZE of messages): still byte-identical.
+    let big = |path: &std::path::Path| {
+        let mut w = OutputWriter::create(path, None).unwrap();
+        let c = w
+            .add_channel(
+                "/x",
+                schema::CONDITIONED_WRENCHES,
+                schema::CONDITIONED_WRENCHES_SCHEMA,
+            )
+            .unwrap();
+        for k in 0..30_000u64 {
+            let v = format!(
+                r#"{{"FP1": {{"force": {{"x": {}, "y": 0, "z": 700}}, "moment": {{"x": 0, "y": 0, "z": {}}}}}}}"#,
+                (k as f64).sin(),
+                k
+            );
+            w.write(c, T0 + k * 1_000_000, v.as_bytes()).unwrap();
+        }
+        w.finish().unwrap();
+    };
+    big(&a);
+    big(&b);
+    assert!(inspect(&a).unwrap().chunk_count > 1);
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
     // The committed schema text is what is written.
     assert!(bytes
         .windows(schema::MARKER_FRAME_SCHEMA.len())

@@ -84,16 +84,9 @@ pub fn read_recording(path: &Path, opts: &ReadOptions) -> Result<Recording> {
         schema::MARKER_FRAME,
         "marker",
     )?;
-    if marker_topics.len() > 1 {
-        return Err(Error::BadOption(format!(
-            "{}: several marker channels ({}); choose one with --topics",
-            path.display(),
-            marker_topics.join(", ")
-        )));
-    }
-    if let Some(topic) = marker_topics.first() {
-        let msgs = messages_on(&sc, &ctx, topic, &mut rec.warnings)?;
-        rec.markers = Some(decode_markers(&ctx, topic, &msgs)?);
+    if let Some(topic) = one_of(path, &marker_topics, schema::topics::MARKERS, "marker")? {
+        let msgs = messages_on(&sc, &ctx, &topic, &mut rec.warnings)?;
+        rec.markers = Some(decode_markers(&ctx, &topic, &msgs)?);
     }
 
     // Plates.
@@ -117,23 +110,37 @@ pub fn read_recording(path: &Path, opts: &ReadOptions) -> Result<Recording> {
             .extend(decode_plates(&ctx, topic, &msgs, &mut rec.warnings)?);
     }
 
-    // Poses.
-    let pose_topics = select(
+    // Poses. Found by schema, only JSON channels count: Foxglove recordings often carry
+    // protobuf or CDR transforms (/tf), which are not bodyload's segment poses.
+    let mut pose_topics = select(
         &sc,
         opts.pose_topic.as_deref(),
         schema::FRAME_TRANSFORMS,
         "pose",
     )?;
-    if pose_topics.len() > 1 {
-        return Err(Error::BadOption(format!(
-            "{}: several segment-pose channels ({}); choose one with --topics",
-            path.display(),
-            pose_topics.join(", ")
-        )));
+    if opts.pose_topic.is_none() {
+        pose_topics.retain(|t| {
+            let json = sc
+                .channels
+                .values()
+                .filter(|c| c.topic == *t)
+                .all(|c| c.message_encoding == schema::MESSAGE_ENCODING);
+            if !json {
+                rec.warnings.push(Warning {
+                    topic: Some(t.clone()),
+                    time_s: None,
+                    message: format!(
+                        "a {} channel that is not JSON; not read as segment poses",
+                        schema::FRAME_TRANSFORMS
+                    ),
+                });
+            }
+            json
+        });
     }
-    if let Some(topic) = pose_topics.first() {
-        let msgs = messages_on(&sc, &ctx, topic, &mut rec.warnings)?;
-        rec.poses = Some(decode_poses(&ctx, topic, &msgs)?);
+    if let Some(topic) = one_of(path, &pose_topics, schema::topics::POSES, "segment-pose")? {
+        let msgs = messages_on(&sc, &ctx, &topic, &mut rec.warnings)?;
+        rec.poses = Some(decode_poses(&ctx, &topic, &msgs)?);
     }
 
     // Metadata.
@@ -278,6 +285,21 @@ fn select(sc: &Scan, topic: Option<&str>, schema_name: &str, role: &str) -> Resu
         });
     }
     Ok(found)
+}
+
+/// The one topic to read among `found`: the only one, or the default topic if it is among
+/// several; otherwise the user must choose.
+fn one_of(path: &Path, found: &[String], default: &str, role: &str) -> Result<Option<String>> {
+    match found {
+        [] => Ok(None),
+        [one] => Ok(Some(one.clone())),
+        many if many.iter().any(|t| t == default) => Ok(Some(default.to_string())),
+        many => Err(Error::BadOption(format!(
+            "{}: several {role} channels ({}); choose one with --topics",
+            path.display(),
+            many.join(", ")
+        ))),
+    }
 }
 
 /// The messages of a topic, sorted by log time (stable, so file order breaks ties), checked
