@@ -237,6 +237,10 @@ fn truncated_compressed_chunk_recovers_prefix() {
         std::fs::write(&p, &bytes[..cut]).unwrap();
         let rec = read(&p).unwrap();
         let m = rec.markers.unwrap();
+        eprintln!(
+            "{compression:?}: file cut at 70% of the chunk: {} of 12000 frames recovered",
+            m.n_frames()
+        );
         assert!(
             m.n_frames() > 12000 / 3,
             "{compression:?}: only {} frames",
