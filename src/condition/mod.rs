@@ -248,12 +248,18 @@ fn check_times(rec: &Recording, topic: &str, times: &[f64]) -> Result<()> {
     Ok(())
 }
 
-/// 1 / median sample interval.
+/// 1 / median sample interval, snapped to a whole number of Hz when within 10⁻⁹ of one
+/// (times converted from nanoseconds carry rounding of that order).
 fn median_rate(times: &[f64]) -> f64 {
     let mut d: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
     let mid = d.len() / 2;
     let (_, m, _) = d.select_nth_unstable_by(mid, f64::total_cmp);
-    1.0 / *m
+    let r = 1.0 / *m;
+    if (r.round() - r).abs() <= 1e-9 * r {
+        r.round()
+    } else {
+        r
+    }
 }
 
 fn check_option(ok: bool, what: String) -> Result<()> {

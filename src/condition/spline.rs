@@ -5,7 +5,8 @@
 //! `O(h²)` error there for any curved signal; not-a-knot (third derivative continuous at the
 //! second and last-but-one knots) keeps the interpolation error `O(h⁴)` everywhere:
 //! `|f − s| ≲ (5/384) h⁴ max|f⁗|` in the interior (the clamped-spline bound; not-a-knot is
-//! of the same order). It reproduces cubics exactly, and constants bit-exactly.
+//! of the same order, with a constant about twice as large in the two end intervals, where
+//! the end condition stands in for data). It reproduces cubics exactly, and constants bit-exactly.
 //! On smooth (low-passed) data it does not ring; on data with steps it overshoots like any
 //! cubic — use linear interpolation there.
 
