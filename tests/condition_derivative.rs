@@ -22,8 +22,17 @@ fn central_differences_match_analytic_derivatives() {
     let (m3, m4) = (s.bound(3), s.bound(4));
     for k in 0..400 {
         let end = k == 0 || k == 399;
-        let tv = if end { h * h / 3.0 * m3 } else { h * h / 6.0 * m3 } * 1.05;
-        let ta = if end { 11.0 * h * h / 12.0 * m4 } else { h * h / 12.0 * m4 } * 1.05 + 1e-9;
+        let tv = if end {
+            h * h / 3.0 * m3
+        } else {
+            h * h / 6.0 * m3
+        } * 1.05;
+        let ta = if end {
+            11.0 * h * h / 12.0 * m4
+        } else {
+            h * h / 12.0 * m4
+        } * 1.05
+            + 1e-9;
         assert!((v[k] - s.d(1, t[k])).abs() <= tv, "v[{k}]");
         assert!((a[k] - s.d(2, t[k])).abs() <= ta, "a[{k}]");
     }
@@ -66,11 +75,25 @@ fn conditioned_markers_carry_analytic_velocity_and_acceleration() {
                 let end = k == 0 || k == 599;
                 let tp = if filter { 1e-6 } else { 1e-12 };
                 let tv = if end { h * h / 3.0 } else { h * h / 6.0 } * m3 * 1.05 + tp / h;
-                let ta =
-                    if end { 11.0 * h * h / 12.0 } else { h * h / 12.0 } * m4 * 1.05 + tp / h / h;
-                assert!((m.position[k][c] - truth.d(0, tk) - offset).abs() < tp, "x {filter} {k}");
-                assert!((m.velocity[k][c] - truth.d(1, tk)).abs() < tv, "v {filter} {k}");
-                assert!((m.acceleration[k][c] - truth.d(2, tk)).abs() < ta, "a {filter} {k}");
+                let ta = if end {
+                    11.0 * h * h / 12.0
+                } else {
+                    h * h / 12.0
+                } * m4
+                    * 1.05
+                    + tp / h / h;
+                assert!(
+                    (m.position[k][c] - truth.d(0, tk) - offset).abs() < tp,
+                    "x {filter} {k}"
+                );
+                assert!(
+                    (m.velocity[k][c] - truth.d(1, tk)).abs() < tv,
+                    "v {filter} {k}"
+                );
+                assert!(
+                    (m.acceleration[k][c] - truth.d(2, tk)).abs() < ta,
+                    "a {filter} {k}"
+                );
             }
         }
     }
@@ -87,7 +110,11 @@ fn irregular_sampling_is_regularised_and_warned_about() {
     let n = 500;
     let t: Vec<f64> = (0..n)
         .map(|k| {
-            let j = if k == 0 || k == n - 1 { 0.0 } else { 0.2 * ((k * 7919) % 11) as f64 / 5.0 - 0.2 };
+            let j = if k == 0 || k == n - 1 {
+                0.0
+            } else {
+                0.2 * ((k * 7919) % 11) as f64 / 5.0 - 0.2
+            };
             (k as f64 + j) / 100.0
         })
         .collect();
@@ -99,8 +126,10 @@ fn irregular_sampling_is_regularised_and_warned_about() {
     };
     let out = condition(&rec, &opts).unwrap();
     assert!(
-        out.warnings.iter().any(|w| w.topic.as_deref() == Some("/markers")
-            && w.message.contains("irregular sampling")),
+        out.warnings
+            .iter()
+            .any(|w| w.topic.as_deref() == Some("/markers")
+                && w.message.contains("irregular sampling")),
         "{:?}",
         out.warnings
     );

@@ -48,7 +48,11 @@ fn sine_below_cutoff_keeps_amplitude_and_phase() {
     let (lo, hi) = (100, 900);
     let (amp, ph) = fit(&t[lo..hi], &x[lo..hi], 1.0);
     assert!((amp - 1.0).abs() < 0.01, "amplitude {amp}");
-    assert!((amp - f.gain(1.0)).abs() < 1e-6, "amplitude {amp} vs design {}", f.gain(1.0));
+    assert!(
+        (amp - f.gain(1.0)).abs() < 1e-6,
+        "amplitude {amp} vs design {}",
+        f.gain(1.0)
+    );
     assert!((ph - phase).abs() < 1e-6, "phase {ph} vs {phase}");
     // Peaks of sin(2πt + 0.7) at t = 0.25 − 0.7/2π + k.
     let mut checked = 0;
@@ -86,15 +90,23 @@ fn sine_above_cutoff_is_attenuated_as_designed() {
     let t = uniform(0.0, rate, 10_000);
     let mut scratch = Vec::new();
     for f in [12.0, 20.0, 30.0] {
-        let mut x: Vec<f64> = t.iter().map(|&ti| (2.0 * PI * f * ti + 0.3).sin()).collect();
+        let mut x: Vec<f64> = t
+            .iter()
+            .map(|&ti| (2.0 * PI * f * ti + 0.3).sin())
+            .collect();
         filt.apply(&mut x, &mut scratch);
         let (amp, _) = fit(&t[1000..9000], &x[1000..9000], f);
         let analog = 1.0 / (1.0 + (f / fd).powi(4));
         let c = double_pass_correction();
-        let digital =
-            1.0 / (1.0 + ((PI * f / rate).tan() * c / (PI * fc / rate).tan()).powi(4));
-        assert!((amp / analog - 1.0).abs() < 0.02, "{f} Hz: {amp} vs analog {analog}");
-        assert!((amp / digital - 1.0).abs() < 1e-3, "{f} Hz: {amp} vs digital {digital}");
+        let digital = 1.0 / (1.0 + ((PI * f / rate).tan() * c / (PI * fc / rate).tan()).powi(4));
+        assert!(
+            (amp / analog - 1.0).abs() < 0.02,
+            "{f} Hz: {amp} vs analog {analog}"
+        );
+        assert!(
+            (amp / digital - 1.0).abs() < 1e-3,
+            "{f} Hz: {amp} vs digital {digital}"
+        );
         assert!((filt.gain(f) / digital - 1.0).abs() < 1e-9);
     }
     // The −3 dB point of the double pass is the requested cutoff.
@@ -145,7 +157,8 @@ fn kilohertz_plate_is_antialiased_before_decimation() {
     // A 100 Hz marker track starting 0.5 ms earlier sets the clock's phase; the clock starts
     // at the first marker instant after the plate's first sample.
     let plate_t = uniform(0.0005, 1000.0, 5000);
-    let fz = |t: f64| 700.0 + 100.0 * (2.0 * PI * 2.0 * t).sin() + 50.0 * (2.0 * PI * 40.0 * t).sin();
+    let fz =
+        |t: f64| 700.0 + 100.0 * (2.0 * PI * 2.0 * t).sin() + 50.0 * (2.0 * PI * 40.0 * t).sin();
     let mut rec: Recording = marker_recording(
         &uniform(0.0, 100.0, 500),
         &[[Sines::human(0.0), Sines::human(1.0), Sines::human(2.0)]],
@@ -158,7 +171,11 @@ fn kilohertz_plate_is_antialiased_before_decimation() {
     ));
     let out = condition(&rec, &ConditionOptions::default()).unwrap();
     assert_eq!(out.rate, 100.0);
-    assert!((out.times[0] - 0.01).abs() < 1e-12, "clock starts at {}", out.times[0]);
+    assert!(
+        (out.times[0] - 0.01).abs() < 1e-12,
+        "clock starts at {}",
+        out.times[0]
+    );
     assert!(*out.times.last().unwrap() <= 4.9995 + 1e-9);
     let p = &out.plates[0];
     let fzs: Vec<f64> = p.force.iter().map(|f| f.z).collect();

@@ -7,7 +7,9 @@ use condition_support::*;
 
 /// A 100 Hz, 6 s recording of two markers on smooth trajectories; marker 0 misses samples
 /// `gaps` (index ranges), marker 1 is complete.
-fn recording_with_gaps(gaps: &[std::ops::Range<usize>]) -> (bodyload::recording::Recording, [[Sines; 3]; 2]) {
+fn recording_with_gaps(
+    gaps: &[std::ops::Range<usize>],
+) -> (bodyload::recording::Recording, [[Sines; 3]; 2]) {
     let traj = [
         [Sines::human(0.0), Sines::human(1.0), Sines::human(2.0)],
         [Sines::human(3.0), Sines::human(4.0), Sines::human(5.0)],
@@ -29,6 +31,7 @@ fn short_gap_is_filled_close_to_the_truth() {
     // (the spline bound for its widest interval), ≈ 1.1 mm for this trajectory; that is the
     // tolerance (a straight-line fill would be off by up to L²/8 max|x''| ≈ 11 mm).
     // Filtering is off to isolate the fill. The filled instants are flagged.
+    #[allow(clippy::single_range_in_vec_init)]
     let (rec, traj) = recording_with_gaps(&[200..209]);
     let opts = ConditionOptions {
         filter: false,
@@ -69,7 +72,10 @@ fn short_gap_is_filled_close_to_the_truth() {
     let worst = (200..209)
         .map(|k| (lm.position[k * 2][0] - traj[0][0].d(0, lin.times[k])).abs())
         .fold(0.0, f64::max);
-    assert!(worst > 5.0 / 384.0 * l.powi(4) * traj[0][0].bound(4), "linear {worst}");
+    assert!(
+        worst > 5.0 / 384.0 * l.powi(4) * traj[0][0].bound(4),
+        "linear {worst}"
+    );
 }
 
 #[test]

@@ -23,7 +23,10 @@ fn resampling_to_another_rate_and_back_preserves_a_smooth_signal() {
     let t73 = uniform(0.0, 73.0, (4.99f64 * 73.0) as usize + 1);
     let h: f64 = 1.0 / 73.0;
     for (method, tol) in [
-        (Interpolation::Cubic, 2.0 * 5.0 / 384.0 * h.powi(4) * s.bound(4)),
+        (
+            Interpolation::Cubic,
+            2.0 * 5.0 / 384.0 * h.powi(4) * s.bound(4),
+        ),
         (Interpolation::Linear, 2.0 * h * h / 8.0 * s.bound(2)),
     ] {
         let mut y = vec![0.0; t73.len()];
@@ -37,7 +40,11 @@ fn resampling_to_another_rate_and_back_preserves_a_smooth_signal() {
             } else {
                 let near_end = t < 2.0 * h || t > t73_end - 2.0 * h;
                 let tol = if near_end { 2.0 * tol } else { tol };
-                assert!((back[k] - x[k]).abs() < tol, "{method:?} at {t}: {} > {tol}", (back[k] - x[k]).abs());
+                assert!(
+                    (back[k] - x[k]).abs() < tol,
+                    "{method:?} at {t}: {} > {tol}",
+                    (back[k] - x[k]).abs()
+                );
             }
         }
     }

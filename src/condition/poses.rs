@@ -7,7 +7,8 @@
 //! `q̇` and `q̈` come from [`super::derivative::derivatives`] (central differences, `O(h²)`):
 //! `|δω| ≤ (h²/3) |q‴|` and `|δα| ≤ (h²/6) |q⁗|` in the interior (the one-sided end formulas
 //! are 2 and 11 times worse). For a constant spin `|ω|` this is `|δω| ≈ h² |ω|³ / 24`
-//! (relative error `(|ω| h)² / 24`), and `α` is exactly 0 up to rounding.
+//! (relative error `(|ω| h)² / 24`), and `α` is 0 up to rounding in the interior and
+//! `|ω|⁵ h³ / 16` at the ends of a run (the one-sided formula's `O(h³)` remainder).
 
 use nalgebra::{Quaternion, Vector3};
 

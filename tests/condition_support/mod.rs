@@ -33,7 +33,10 @@ impl Sines {
     }
     /// An upper bound of `|f^(d)|`: `Σ A (2π f)^d`.
     pub fn bound(&self, d: u32) -> f64 {
-        self.0.iter().map(|&(a, f, _)| a * Self::w(f).powi(d as i32)).sum()
+        self.0
+            .iter()
+            .map(|&(a, f, _)| a * Self::w(f).powi(d as i32))
+            .sum()
     }
     /// Each component scaled by `g(f)` (a linear filter's response to this sum, phase 0).
     pub fn scaled(&self, g: impl Fn(f64) -> f64) -> Sines {
