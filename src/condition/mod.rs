@@ -723,97 +723,86 @@ fn condition_markers(
     let mut velocity = vec![nan3; nclock * nm];
     let mut acceleration = vec![nan3; nclock * nm];
     let mut filled = vec![false; nclock * nm];
-    let mut cols = vec![vec![0.0; n]; 3];
-    let mut out = vec![vec![f64::NAN; nclock]; 3];
-    let (mut vel, mut acc) = (vec![0.0; nclock], vec![0.0; nclock]);
+    // Markers are processed in blocks: the frame-major input and outputs are gathered and
+    // scattered a block at a time (contiguous runs of a frame), not with one strided pass
+    // per marker, which would miss the cache on every frame.
+    let block = MARKER_BLOCK.min(nm.max(1));
+    let mut cols = vec![vec![0.0; n]; 3 * block];
+    let mut out = vec![vec![f64::NAN; nclock]; 3 * block];
+    let mut vel = vec![vec![0.0; nclock]; 3 * block];
+    let mut acc = vec![vec![0.0; nclock]; 3 * block];
     let mut valid = vec![false; n];
     let (mut knots, mut vals) = (Vec::new(), Vec::new());
-    for (mi, name) in mt.names.iter().enumerate() {
+    for b0 in (0..nm).step_by(block) {
+        let nb = block.min(nm - b0);
+        #[allow(clippy::needless_range_loop)]
         for i in 0..n {
-            let p = mt.positions[i * nm + mi];
-            if let Some(c) = (0..3).find(|&c| p[c].is_infinite()) {
-                return Err(bad_value(
-                    rec,
-                    &mt.topic,
-                    format!("{name}.{}", ["x", "y", "z"][c]),
-                    mt.times[i],
-                    "infinite coordinate; a missing marker must be NaN (or absent), not infinite",
-                ));
-            }
-            valid[i] = p.iter().all(|c| c.is_finite());
-            for c in 0..3 {
-                cols[c][i] = if valid[i] { p[c] } else { f64::NAN };
-            }
-        }
-        let gaps = gaps::find_gaps(&valid);
-        let (mut unfilled, mut unfilled_s) = (0usize, 0.0);
-        for g in gaps {
-            let len = g.length(&mt.times);
-            let fill = len.is_some_and(|l| l <= opts.max_gap * (1.0 + 1e-9) + 1e-12);
-            if fill {
-                gaps::fill_gap(
-                    &mt.times,
-                    &valid,
-                    g,
-                    opts.interpolation,
-                    &mut cols,
-                    &mut knots,
-                    &mut vals,
-                )?;
-                let (a, b) = (mt.times[g.first - 1], mt.times[g.last + 1]);
-                let r = resample::range_within(&clock.times, a, b, -TIME_SLACK * h);
-                for k in r {
-                    filled[k * nm + mi] = true;
+            let row = &mt.positions[i * nm + b0..i * nm + b0 + nb];
+            for (j, p) in row.iter().enumerate() {
+                if let Some(c) = (0..3).find(|&c| p[c].is_infinite()) {
+                    return Err(bad_value(
+                        rec,
+                        &mt.topic,
+                        format!("{}.{}", mt.names[b0 + j], ["x", "y", "z"][c]),
+                        mt.times[i],
+                        "infinite coordinate; a missing marker must be NaN (or absent), not \
+                         infinite",
+                    ));
                 }
-            } else {
-                unfilled += 1;
-                let a = if g.first > 0 {
-                    mt.times[g.first - 1]
-                } else {
-                    mt.times[0]
-                };
-                let b = mt.times[(g.last + 1).min(n - 1)];
-                unfilled_s += b - a;
+                let ok = p.iter().all(|c| c.is_finite());
+                for c in 0..3 {
+                    cols[3 * j + c][i] = if ok { p[c] } else { f64::NAN };
+                }
             }
-            gaps_out.push(GapReport {
-                marker: name.clone(),
-                start: mt.times[g.first],
-                end: mt.times[g.last],
-                filled: fill,
-            });
         }
-        if unfilled > 0 {
-            warnings.push(Warning {
-                topic: Some(mt.topic.clone()),
-                time_s: None,
-                message: format!(
-                    "marker {name}: {unfilled} gap(s) not filled (longer than {} s or at an end \
-                     of the recording; {unfilled_s:.3} s in all); left missing",
-                    opts.max_gap
-                ),
-            });
+        for j in 0..nb {
+            let mi = b0 + j;
+            let name = &mt.names[mi];
+            let cols = &mut cols[3 * j..3 * j + 3];
+            let out = &mut out[3 * j..3 * j + 3];
+            for (v, x) in valid.iter_mut().zip(&cols[0]) {
+                *v = x.is_finite();
+            }
+            marker_gaps(
+                mt,
+                mi,
+                opts,
+                clock,
+                &valid,
+                cols,
+                &mut filled,
+                gaps_out,
+                warnings,
+                &mut knots,
+                &mut vals,
+            )?;
+            for o in out.iter_mut() {
+                o.fill(f64::NAN);
+            }
+            condition_columns(
+                &native,
+                cols,
+                filter.as_ref(),
+                clock,
+                opts.interpolation,
+                out,
+                work,
+                &format!("marker {name}"),
+                warnings,
+            )?;
+            for c in 0..3 {
+                derivative::derivatives(&out[c], h, &mut vel[3 * j + c], &mut acc[3 * j + c]);
+            }
         }
-        for o in out.iter_mut() {
-            o.fill(f64::NAN);
-        }
-        condition_columns(
-            &native,
-            &cols,
-            filter.as_ref(),
-            clock,
-            opts.interpolation,
-            &mut out,
-            work,
-            &format!("marker {name}"),
-            warnings,
-        )?;
-        for c in 0..3 {
-            derivative::derivatives(&out[c], h, &mut vel, &mut acc);
-            for k in 0..nclock {
-                let idx = k * nm + mi;
-                position[idx][c] = out[c][k];
-                velocity[idx][c] = vel[k];
-                acceleration[idx][c] = acc[k];
+        let col3 = |v: &[Vec<f64>], j: usize, k: usize| {
+            Vector3::new(v[3 * j][k], v[3 * j + 1][k], v[3 * j + 2][k])
+        };
+        for k in 0..nclock {
+            for j in 0..nb {
+                let idx = k * nm + b0 + j;
+                position[idx] = col3(&out, j, k);
+                velocity[idx] = col3(&vel, j, k);
+                acceleration[idx] = col3(&acc, j, k);
             }
         }
     }
@@ -931,4 +920,69 @@ fn condition_poses(
         angular_velocity,
         angular_acceleration,
     })
+}
+
+/// Markers gathered and scattered per block of this many (see `condition_markers`).
+const MARKER_BLOCK: usize = 8;
+
+/// Find marker `mi`'s gaps, fill the short interior ones in `cols`, flag the filled clock
+/// instants and report every gap.
+#[allow(clippy::too_many_arguments)]
+fn marker_gaps(
+    mt: &crate::recording::MarkerTrack,
+    mi: usize,
+    opts: &ConditionOptions,
+    clock: &Clock,
+    valid: &[bool],
+    cols: &mut [Vec<f64>],
+    filled: &mut [bool],
+    gaps_out: &mut Vec<GapReport>,
+    warnings: &mut Vec<Warning>,
+    knots: &mut Vec<usize>,
+    vals: &mut Vec<f64>,
+) -> Result<()> {
+    let (n, nm) = (mt.times.len(), mt.names.len());
+    let name = &mt.names[mi];
+    let h = 1.0 / clock.rate;
+    let gaps = gaps::find_gaps(valid);
+    let (mut unfilled, mut unfilled_s) = (0usize, 0.0);
+    for g in gaps {
+        let len = g.length(&mt.times);
+        let fill = len.is_some_and(|l| l <= opts.max_gap * (1.0 + 1e-9) + 1e-12);
+        if fill {
+            gaps::fill_gap(&mt.times, valid, g, opts.interpolation, cols, knots, vals)?;
+            let (a, b) = (mt.times[g.first - 1], mt.times[g.last + 1]);
+            let r = resample::range_within(&clock.times, a, b, -TIME_SLACK * h);
+            for k in r {
+                filled[k * nm + mi] = true;
+            }
+        } else {
+            unfilled += 1;
+            let a = if g.first > 0 {
+                mt.times[g.first - 1]
+            } else {
+                mt.times[0]
+            };
+            let b = mt.times[(g.last + 1).min(n - 1)];
+            unfilled_s += b - a;
+        }
+        gaps_out.push(GapReport {
+            marker: name.clone(),
+            start: mt.times[g.first],
+            end: mt.times[g.last],
+            filled: fill,
+        });
+    }
+    if unfilled > 0 {
+        warnings.push(Warning {
+            topic: Some(mt.topic.clone()),
+            time_s: None,
+            message: format!(
+                "marker {name}: {unfilled} gap(s) not filled (longer than {} s or at an end \
+                     of the recording; {unfilled_s:.3} s in all); left missing",
+                opts.max_gap
+            ),
+        });
+    }
+    Ok(())
 }
