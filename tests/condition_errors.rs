@@ -152,6 +152,13 @@ fn non_overlapping_channels_and_bad_options_are_rejected() {
             },
             "Nyquist",
         ),
+        (
+            ConditionOptions {
+                rate: Some(1e12),
+                ..Default::default()
+            },
+            "choose a lower rate",
+        ),
     ] {
         let (e, s) = err(&rec, &opts);
         assert!(matches!(e, Error::BadOption(_)), "{e:?}");

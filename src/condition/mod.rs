@@ -191,6 +191,8 @@ pub struct GapReport {
 const TIME_SLACK: f64 = 1e-6;
 /// Relative deviation from a uniform grid below which a channel is treated as uniform.
 const UNIFORM_TOL: f64 = 1e-6;
+/// Most analysis-clock instants accepted (a guard against absurd rates).
+const MAX_CLOCK: usize = 200_000_000;
 /// Relative interval deviation above which irregular sampling is warned about.
 const JITTER_WARN: f64 = 0.25;
 
@@ -551,6 +553,13 @@ pub fn condition(rec: &Recording, opts: &ConditionOptions) -> Result<Conditioned
                 list.join(", ")
             ),
         });
+    }
+    if span > MAX_CLOCK as f64 {
+        return Err(Error::BadOption(format!(
+            "an analysis rate of {rate} Hz over {:.3} s would make {span:.0} clock instants \
+             (more than {MAX_CLOCK}); choose a lower rate",
+            t_hi - t_start
+        )));
     }
     let nclock = span.floor() as usize + 1;
     let clock = Clock {
