@@ -22,9 +22,7 @@ pub enum Error {
     #[error("{path}: not a readable MCAP file: {what}")]
     Mcap { path: PathBuf, what: String },
     /// A channel the job needs is not in the recording.
-    #[error(
-        "{path}: no {role} channel found; the recording has these topics: {available}. {hint}"
-    )]
+    #[error("{path}: no {role} channel found; the recording has these topics: {available}. {hint}")]
     MissingChannel {
         path: PathBuf,
         role: String,
