@@ -13,9 +13,9 @@
 use nalgebra::Vector3;
 
 /// Conditioned marker positions, velocities and accelerations.
-pub const CONDITIONED_MARKERS: &str = "/markers/conditioned";
+pub const CONDITIONED_MARKERS: &str = crate::io::schema::topics::CONDITIONED_MARKERS;
 /// Conditioned force-plate wrenches (plate frame, at the plate origin).
-pub const CONDITIONED_PLATES: &str = "/plates/conditioned";
+pub const CONDITIONED_PLATES: &str = crate::io::schema::topics::CONDITIONED_WRENCHES;
 /// Joint reaction forces (lab frame, on the distal segment from the proximal one).
 pub const JOINT_FORCE: &str = "/joint/force";
 /// Net joint torques (lab frame and anatomical axes).

@@ -108,7 +108,7 @@ pub fn load_model(path: Option<&Path>, subject: &Subject, variant: &str) -> Resu
         ),
     };
     let data = model::parse_model(&text, &origin)?;
-    let variant: model::Variant = variant.parse().map_err(Error::BadOption)?;
+    let variant: model::Variant = variant.parse()?;
     model::build(&data, subject, &variant)
 }
 
@@ -180,12 +180,9 @@ pub fn process(
     // 1. Read.
     progress.stage("reading", 0);
     let rec = io::read_recording(input, &opts.topics)?;
-    if rec.markers.is_none() && rec.plates.is_empty() && rec.poses.is_none() {
-        return Err(io::missing_channel(
-            input,
-            &rec,
-            "marker, force-plate or segment-pose",
-        ));
+    if rec.poses.is_none() {
+        // Without segment poses the job needs at least markers or plates to condition.
+        io::require_channels(&rec, rec.plates.is_empty(), false)?;
     }
     let mut warnings = rec.warnings.clone();
 
@@ -211,8 +208,7 @@ pub fn process(
     progress.stage("writing", cond.times.len() as u64);
     write_conditioned(&mut writer, &rec, &cond, &mut summary, progress)?;
 
-    let provenance = provenance(input, opts, command_line, None)?;
-    writer.add_metadata("bodyload.provenance", provenance)?;
+    writer.add_provenance(&provenance(input, opts, command_line, None)?)?;
     writer.finish()?;
     summary.warnings = warnings;
     Ok(summary)
@@ -294,34 +290,38 @@ fn provenance(
     opts: &ProcessOptions,
     command_line: &[String],
     model: Option<&Model>,
-) -> Result<BTreeMap<String, String>> {
-    let mut map = BTreeMap::new();
-    map.insert("bodyload_version".into(), crate::VERSION.to_string());
-    map.insert(
-        "command_line".into(),
-        serde_json::to_string(command_line).unwrap_or_default(),
-    );
-    map.insert(
-        "options".into(),
-        serde_json::to_string(opts).map_err(|e| Error::BadOption(e.to_string()))?,
-    );
-    map.insert(
-        "input_file".into(),
-        input
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-    );
-    let size = std::fs::metadata(input).map_err(|e| Error::io(input, e))?.len();
-    map.insert("input_size_bytes".into(), size.to_string());
-    map.insert("lab_frame".into(), "right-handed, z up".into());
+) -> Result<io::Provenance> {
+    let mut p = io::Provenance::new(command_line.iter().cloned()).with_input(input)?;
+    let options = serde_json::to_value(opts).map_err(|e| Error::BadOption(e.to_string()))?;
+    flatten_options("", &options, &mut p.options);
+    p.options
+        .insert("lab_frame".into(), "right-handed, z up".into());
     if let Some(m) = model {
-        map.insert("model_variant".into(), m.variant.clone());
-        map.insert("model_hash".into(), m.data_hash.clone());
-        map.insert(
+        p.model_variant = Some(m.variant.clone());
+        p.model_hash = Some(m.data_hash.clone());
+        p.options.insert(
             "gravity_m_s2".into(),
             format!("[{}, {}, {}]", m.gravity.x, m.gravity.y, m.gravity.z),
         );
     }
-    Ok(map)
+    Ok(p)
+}
+
+/// Options as `section.name → value` text, defaults included.
+fn flatten_options(prefix: &str, v: &serde_json::Value, out: &mut BTreeMap<String, String>) {
+    match v {
+        serde_json::Value::Object(map) => {
+            for (k, v) in map {
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                flatten_options(&key, v, out);
+            }
+        }
+        other => {
+            out.insert(prefix.to_string(), other.to_string());
+        }
+    }
 }

@@ -17,7 +17,7 @@ use crate::{Error, Result, Warning};
 /// Which channels to read. The default finds them by schema name: markers by
 /// `bodyload.MarkerFrame`, plates by `bodyload.ForcePlateSample`, poses by
 /// `foxglove.FrameTransforms` (JSON).
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct ReadOptions {
     /// Read markers from this topic (decoded as `bodyload.MarkerFrame`) instead.
     pub marker_topic: Option<String>,

@@ -1,0 +1,161 @@
+//! The command line as a user runs it: exit codes, messages, files left behind.
+//!
+//! Each test runs the real binary on files it makes with `bodyload synth`.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bodyload(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_bodyload"))
+        .args(args)
+        .output()
+        .expect("the bodyload binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn synth(dir: &Path, name: &str, motion: &str, duration: &str) -> PathBuf {
+    let path = dir.join(name);
+    let o = bodyload(&[
+        "synth",
+        "--motion",
+        motion,
+        "--duration",
+        duration,
+        "-o",
+        path.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "synth failed: {}", stderr(&o));
+    path
+}
+
+/// `process` must never write over its input: the input is left byte for byte as it was,
+/// the exit code is 2 and the message says why.
+#[test]
+fn process_refuses_to_overwrite_its_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = synth(dir.path(), "in.mcap", "analytic", "1");
+    let before = std::fs::read(&input).unwrap();
+    let o = bodyload(&["process", input.to_str().unwrap(), "-o", input.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("refusing to write the output over the input"), "{}", stderr(&o));
+    assert_eq!(std::fs::read(&input).unwrap(), before);
+}
+
+/// A missing input file: exit code 2 and a message naming the file.
+#[test]
+fn missing_input_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("nope.mcap");
+    let out = dir.path().join("out.mcap");
+    let o = bodyload(&["process", missing.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("nope.mcap"), "{}", stderr(&o));
+    assert!(!out.exists(), "no output may be left behind");
+}
+
+/// An output folder that does not exist: exit code 2, the folder named, nothing written.
+#[test]
+fn output_in_missing_folder_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = synth(dir.path(), "in.mcap", "analytic", "1");
+    let out = dir.path().join("no-such-dir").join("out.mcap");
+    let o = bodyload(&["process", input.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("no-such-dir"), "{}", stderr(&o));
+    assert!(!out.exists());
+}
+
+/// A file that is not MCAP: exit code 2 and a message that says so; no output file.
+#[test]
+fn non_mcap_input_is_rejected() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("notes.mcap");
+    std::fs::write(&input, b"these are not the bytes you are looking for").unwrap();
+    let out = dir.path().join("out.mcap");
+    let o = bodyload(&["process", input.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).to_lowercase().contains("mcap"), "{}", stderr(&o));
+    assert!(!out.exists());
+    // Nor any temporary file beside it.
+    let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+    assert_eq!(left.len(), 1, "only the input remains: {left:?}");
+}
+
+/// Determinism (issue 2 item 8): the same input and options give the same bytes.
+#[test]
+fn process_is_deterministic() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = synth(dir.path(), "in.mcap", "analytic", "2");
+    let a = dir.path().join("a.mcap");
+    let b = dir.path().join("b.mcap");
+    for out in [&a, &b] {
+        let o = bodyload(&["process", input.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+}
+
+/// `inspect --json` on a process output lists the conditioned channels with their schemas,
+/// and the provenance record with the effective options.
+#[test]
+fn inspect_lists_conditioned_channels_and_provenance() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = synth(dir.path(), "in.mcap", "analytic", "2");
+    let out = dir.path().join("out.mcap");
+    let o = bodyload(&["process", input.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = bodyload(&["inspect", out.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    let v: serde_json::Value = serde_json::from_str(&text).expect("inspect --json prints JSON");
+    let s = v.to_string();
+    for needle in [
+        "/markers/conditioned",
+        "bodyload.ConditionedMarkers",
+        "/plates/conditioned",
+        "bodyload.ConditionedWrenches",
+        "bodyload.provenance",
+        "marker_cutoff",
+    ] {
+        assert!(s.contains(needle), "inspect output lacks {needle}: {s}");
+    }
+}
+
+/// The committed fixtures are exactly what `make fixtures` makes now: regenerating them
+/// gives the same bytes, so they never drift from the code.
+#[test]
+fn fixtures_regenerate_identically() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let makefile = std::fs::read_to_string(root.join("Makefile")).unwrap();
+    let mut checked = 0;
+    for line in makefile.lines() {
+        let line = line.trim();
+        let Some(rest) = line.strip_prefix("$(BODYLOAD) synth ") else {
+            continue;
+        };
+        let mut args: Vec<String> = rest.split_whitespace().map(String::from).collect();
+        let o_pos = args.iter().position(|a| a == "-o").expect("fixture line has -o");
+        let committed = root.join(&args[o_pos + 1]);
+        let fresh = dir.path().join(committed.file_name().unwrap());
+        args[o_pos + 1] = fresh.to_str().unwrap().to_string();
+        let mut full = vec!["synth".to_string()];
+        full.extend(args);
+        let refs: Vec<&str> = full.iter().map(String::as_str).collect();
+        let o = bodyload(&refs);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let committed_bytes = std::fs::read(&committed)
+            .unwrap_or_else(|e| panic!("{}: {e}; run `make fixtures`", committed.display()));
+        assert!(
+            committed_bytes == std::fs::read(&fresh).unwrap(),
+            "{} differs from what `bodyload synth` makes now; run `make fixtures` and commit",
+            committed.display()
+        );
+        assert!(committed_bytes.len() < 2 * 1024 * 1024, "fixtures stay under 2 MB");
+        checked += 1;
+    }
+    assert!(checked >= 2, "the Makefile's fixtures target names the fixtures");
+}
