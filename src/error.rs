@@ -22,7 +22,9 @@ pub enum Error {
     #[error("{path}: not a readable MCAP file: {what}")]
     Mcap { path: PathBuf, what: String },
     /// A channel the job needs is not in the recording.
-    #[error("{path}: no {role} channel found; the recording has these topics: {available}. {hint}")]
+    #[error(
+        "{path}: no {role} channel found; the recording has these topics: {available}. {hint}"
+    )]
     MissingChannel {
         path: PathBuf,
         role: String,
@@ -73,6 +75,17 @@ pub enum Error {
     /// Refusing to overwrite the input file.
     #[error("refusing to write the output over the input file {0}; choose another output path")]
     OutputIsInput(PathBuf),
+    /// A text file (TRC, MOT, external-loads XML) that does not parse: 1-based line and column.
+    #[error("{path}:{line}:{column}: {what}")]
+    Parse {
+        path: PathBuf,
+        line: usize,
+        column: usize,
+        what: String,
+    },
+    /// A file that cannot be imported (unreadable C3D, inconsistent header or parameters).
+    #[error("{path}: cannot import: {what}")]
+    Import { path: PathBuf, what: String },
 }
 
 impl Error {

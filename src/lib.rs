@@ -27,6 +27,7 @@ pub mod channels;
 pub mod condition;
 pub mod dynamics;
 pub mod error;
+pub mod import;
 pub mod io;
 pub mod model;
 pub mod pipeline;

@@ -1,0 +1,273 @@
+//! A reader of the C3D parameter section, independent of `c3dio`.
+//!
+//! Why our own: `c3dio` 0.8 *removes* every parameter it interprets (POINT, ANALOG,
+//! FORCE_PLATFORM, …) from its parameter map, so the raw values are gone afterwards, and it
+//! rejects the whole file when FORCE_PLATFORM:TYPE holds a type above 4. Reading the section
+//! ourselves keeps every raw parameter for provenance and lets the importer hide the
+//! FORCE_PLATFORM group from `c3dio` (see [`RawParameters::used_data_span`]).
+//!
+//! Layout (C3D User Guide, "The parameter section"): a 4-byte block header (byte 3 = processor
+//! type 84 Intel, 85 DEC, 86 SGI/MIPS), then records: name length (i8, negative = locked),
+//! id (i8, negative = group, positive = parameter of group −id), name, an i16 offset to the
+//! next record counted from the offset word itself (0 = last record), then for a parameter:
+//! type (i8: −1 char, 1 byte, 2 int16, 4 float), number of dimensions, dimensions, data,
+//! and for both a description.
+
+use std::collections::BTreeMap;
+
+/// Byte order and float format of a C3D file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Processor {
+    Intel,
+    Dec,
+    Mips,
+}
+
+impl Processor {
+    pub(crate) fn i16(self, b: [u8; 2]) -> i16 {
+        match self {
+            Processor::Mips => i16::from_be_bytes(b),
+            _ => i16::from_le_bytes(b),
+        }
+    }
+    pub(crate) fn f32(self, b: [u8; 4]) -> f32 {
+        match self {
+            Processor::Intel => f32::from_le_bytes(b),
+            Processor::Mips => f32::from_be_bytes(b),
+            // VAX F-float: 16-bit words swapped; its bias makes it 4× the IEEE reading.
+            Processor::Dec => f32::from_le_bytes([b[2], b[3], b[0], b[1]]) / 4.0,
+        }
+    }
+    pub(crate) fn name(self) -> &'static str {
+        match self {
+            Processor::Intel => "Intel",
+            Processor::Dec => "DEC",
+            Processor::Mips => "SGI/MIPS",
+        }
+    }
+}
+
+/// The values of one parameter.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) enum ParamData {
+    /// Characters, with the parameter's dimensions (first = string length).
+    Chars(Vec<u8>),
+    Bytes(Vec<u8>),
+    Ints(Vec<i16>),
+    Floats(Vec<f32>),
+}
+
+/// One parameter as stored.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct RawParameter {
+    pub group: String,
+    pub name: String,
+    pub dims: Vec<usize>,
+    pub data: ParamData,
+    /// Byte range of the data within the whole file.
+    pub data_span: (usize, usize),
+}
+
+impl RawParameter {
+    /// Numbers as f64 (ints, bytes and floats; none for characters).
+    pub(crate) fn numbers(&self) -> Option<Vec<f64>> {
+        match &self.data {
+            ParamData::Chars(_) => None,
+            ParamData::Bytes(v) => Some(v.iter().map(|&x| x as f64).collect()),
+            ParamData::Ints(v) => Some(v.iter().map(|&x| x as f64).collect()),
+            ParamData::Floats(v) => Some(v.iter().map(|&x| x as f64).collect()),
+        }
+    }
+    /// Strings (character arrays split along the first dimension), trimmed.
+    pub(crate) fn strings(&self) -> Option<Vec<String>> {
+        let ParamData::Chars(c) = &self.data else {
+            return None;
+        };
+        let len = self.dims.first().copied().unwrap_or(c.len()).max(1);
+        if self.dims.len() <= 1 {
+            return Some(vec![String::from_utf8_lossy(c).trim().to_string()]);
+        }
+        Some(
+            c.chunks(len)
+                .map(|s| String::from_utf8_lossy(s).trim().to_string())
+                .collect(),
+        )
+    }
+    /// A readable rendering for metadata: strings joined by " | ", numbers by ", ".
+    pub(crate) fn render(&self) -> String {
+        if let Some(s) = self.strings() {
+            return s.join(" | ");
+        }
+        let n = self.numbers().unwrap_or_default();
+        let body = n
+            .iter()
+            .map(|x| format!("{x}"))
+            .collect::<Vec<_>>()
+            .join(", ");
+        if self.dims.len() > 1 {
+            format!("{body} (dims {:?})", self.dims)
+        } else {
+            body
+        }
+    }
+}
+
+/// All parameters of a file, looked up by upper-case `GROUP` and `NAME`.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct RawParameters {
+    pub processor: Option<Processor>,
+    pub params: BTreeMap<(String, String), RawParameter>,
+}
+
+impl RawParameters {
+    pub(crate) fn get(&self, group: &str, name: &str) -> Option<&RawParameter> {
+        self.params
+            .get(&(group.to_ascii_uppercase(), name.to_ascii_uppercase()))
+    }
+    pub(crate) fn numbers(&self, group: &str, name: &str) -> Option<Vec<f64>> {
+        self.get(group, name).and_then(|p| p.numbers())
+    }
+    pub(crate) fn number(&self, group: &str, name: &str) -> Option<f64> {
+        self.numbers(group, name).and_then(|v| v.first().copied())
+    }
+    pub(crate) fn strings(&self, group: &str, name: &str) -> Option<Vec<String>> {
+        self.get(group, name).and_then(|p| p.strings())
+    }
+    pub(crate) fn string(&self, group: &str, name: &str) -> Option<String> {
+        self.strings(group, name).map(|v| v.join(" "))
+    }
+    /// `LABELS`, `LABELS2`, `LABELS3`, … of a group concatenated (C3D's way past 255 entries).
+    pub(crate) fn labels(&self, group: &str, base: &str) -> Vec<String> {
+        let mut out = self.strings(group, base).unwrap_or_default();
+        for k in 2.. {
+            match self.strings(group, &format!("{base}{k}")) {
+                Some(more) => out.extend(more),
+                None => break,
+            }
+        }
+        out
+    }
+    /// Byte span of the data of FORCE_PLATFORM:USED (so the importer can zero it in a copy
+    /// handed to `c3dio`).
+    pub(crate) fn used_data_span(&self, group: &str) -> Option<(usize, usize)> {
+        self.get(group, "USED").map(|p| p.data_span)
+    }
+}
+
+/// Parse the parameter section of a whole C3D file. Errors are plain strings; the caller adds
+/// the file name.
+pub(crate) fn parse(bytes: &[u8]) -> Result<RawParameters, String> {
+    let first_block = *bytes.first().ok_or("empty file")? as usize;
+    if first_block == 0 {
+        return Err("header word 1 gives parameter block 0".into());
+    }
+    let start = (first_block - 1) * 512;
+    let block_header = bytes
+        .get(start..start + 4)
+        .ok_or_else(|| format!("file ends before the parameter block {first_block}"))?;
+    let processor = match block_header[3] {
+        84 => Processor::Intel,
+        85 => Processor::Dec,
+        86 => Processor::Mips,
+        other => {
+            return Err(format!(
+                "unknown processor type {other} in the parameter block"
+            ))
+        }
+    };
+    let n_blocks = block_header[2] as usize;
+    let end = (start + n_blocks.max(1) * 512).min(bytes.len());
+    let mut groups: BTreeMap<i8, String> = BTreeMap::new();
+    let mut pending: Vec<(i8, RawParameter)> = Vec::new();
+    let mut pos = start + 4;
+    let byte = |i: usize| -> Result<u8, String> {
+        bytes
+            .get(i)
+            .copied()
+            .ok_or_else(|| format!("parameter section truncated at byte {i}"))
+    };
+    while pos + 2 <= end {
+        let name_len = (byte(pos)? as i8).unsigned_abs() as usize;
+        let id = byte(pos + 1)? as i8;
+        if name_len == 0 || id == 0 {
+            break;
+        }
+        let name_start = pos + 2;
+        let name_bytes = bytes
+            .get(name_start..name_start + name_len)
+            .ok_or("parameter section truncated in a name")?;
+        let name = String::from_utf8_lossy(name_bytes)
+            .trim()
+            .to_ascii_uppercase();
+        let off_pos = name_start + name_len;
+        let next = processor.i16([byte(off_pos)?, byte(off_pos + 1)?]);
+        let mut p = off_pos + 2;
+        if id < 0 {
+            groups.insert(-id, name);
+        } else {
+            let kind = byte(p)? as i8;
+            let ndims = byte(p + 1)? as usize;
+            p += 2;
+            let mut dims = Vec::with_capacity(ndims);
+            for _ in 0..ndims {
+                dims.push(byte(p)? as usize);
+                p += 1;
+            }
+            let count: usize = dims
+                .iter()
+                .product::<usize>()
+                .max(if ndims == 0 { 1 } else { 0 });
+            let elem = match kind {
+                -1 | 1 => 1,
+                2 => 2,
+                4 => 4,
+                other => return Err(format!("parameter {name}: unknown data type {other}")),
+            };
+            let data_bytes = bytes
+                .get(p..p + count * elem)
+                .ok_or_else(|| format!("parameter {name}: data runs past the end of the file"))?;
+            let data = match kind {
+                -1 => ParamData::Chars(data_bytes.to_vec()),
+                1 => ParamData::Bytes(data_bytes.to_vec()),
+                2 => ParamData::Ints(
+                    data_bytes
+                        .chunks_exact(2)
+                        .map(|c| processor.i16([c[0], c[1]]))
+                        .collect(),
+                ),
+                _ => ParamData::Floats(
+                    data_bytes
+                        .chunks_exact(4)
+                        .map(|c| processor.f32([c[0], c[1], c[2], c[3]]))
+                        .collect(),
+                ),
+            };
+            pending.push((
+                id,
+                RawParameter {
+                    group: String::new(),
+                    name,
+                    dims,
+                    data,
+                    data_span: (p, p + count * elem),
+                },
+            ));
+        }
+        if next <= 0 {
+            break;
+        }
+        pos = off_pos + next as usize;
+    }
+    let mut params = BTreeMap::new();
+    for (gid, mut param) in pending {
+        param.group = groups
+            .get(&gid)
+            .cloned()
+            .unwrap_or_else(|| format!("GROUP{gid}"));
+        params.insert((param.group.clone(), param.name.clone()), param);
+    }
+    Ok(RawParameters {
+        processor: Some(processor),
+        params,
+    })
+}

@@ -1,0 +1,359 @@
+//! C3D import against the c3d.org sample files in `../shared/reference/recordings/c3d/`
+//! (facts from its PROVENANCE.md, cross-checked there with c3dio 0.8 and Python `c3d`).
+
+use std::path::PathBuf;
+
+use bodyload::import::{force_plate::cop_on_plane, import_c3d, ImportOptions};
+use bodyload::recording::{PlateGeometry, PlateTrack, Recording, Sex};
+use nalgebra::Vector3;
+
+fn sample(name: &str) -> Option<PathBuf> {
+    let dir = PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/reference/recordings/c3d"
+    ));
+    if !dir.is_dir() {
+        println!("skipped: ../shared/reference not found");
+        return None;
+    }
+    Some(dir.join(name))
+}
+
+fn load(name: &str) -> Option<Recording> {
+    let p = sample(name)?;
+    Some(import_c3d(&p, &ImportOptions::default()).unwrap_or_else(|e| panic!("{e}")))
+}
+
+fn geom<'a>(rec: &'a Recording, plate: &str) -> &'a PlateGeometry {
+    rec.plate_geometry
+        .iter()
+        .find(|g| g.plate == plate)
+        .unwrap()
+}
+
+/// Lab-frame ground reaction force of sample `j`.
+fn lab_force(g: &PlateGeometry, t: &PlateTrack, j: usize) -> Vector3<f64> {
+    g.rotation * t.force[j]
+}
+
+/// Centre of pressure (lab) on the plate's top surface at sample `j`, if Fz > 100 N.
+fn cop(g: &PlateGeometry, t: &PlateTrack, j: usize) -> Option<Vector3<f64>> {
+    let f = g.rotation * t.force[j];
+    let m = g.rotation * t.moment[j];
+    let h = g.corners.iter().map(|c| c.z).sum::<f64>() / 4.0;
+    if f.z < 100.0 {
+        return None;
+    }
+    cop_on_plane(g.origin, f, m, h, 1.0).map(|(p, _)| p)
+}
+
+/// Whether `p` lies inside the plate outline widened by `margin` (m), in the horizontal plane.
+fn inside(g: &PlateGeometry, p: Vector3<f64>, margin: f64) -> bool {
+    let xs = g.corners.iter().map(|c| c.x);
+    let ys = g.corners.iter().map(|c| c.y);
+    let (x0, x1) = (
+        xs.clone().fold(f64::MAX, f64::min),
+        xs.fold(f64::MIN, f64::max),
+    );
+    let (y0, y1) = (
+        ys.clone().fold(f64::MAX, f64::min),
+        ys.fold(f64::MIN, f64::max),
+    );
+    p.x > x0 - margin && p.x < x1 + margin && p.y > y0 - margin && p.y < y1 + margin
+}
+
+// Counts and rates from PROVENANCE.md (exact), units mm → m (marker heights of a standing or
+// walking subject lie within 0–2.5 m), plates at the full analog rate: each track has
+// frames × (analog samples per frame) samples spaced 1/analog rate.
+#[test]
+fn every_sample_imports_with_the_documented_counts_rates_and_units() {
+    // file, points, frames, point rate, analog rate, plates
+    let table = [
+        ("Eb015pi.c3d", 26, 450, 50.0, 200.0, 2),
+        ("TYPE-2.C3D", 13, 199, 60.0, 1200.0, 1),
+        ("TYPE-4.C3D", 13, 199, 60.0, 1200.0, 1),
+        ("TYPE-3.c3d", 21, 515, 60.0, 60.0, 4),
+        ("gait-pig.c3d", 77, 142, 50.0, 800.0, 2),
+        ("analogfpscale03.c3d", 18, 358, 120.0, 1080.0, 2),
+    ];
+    for (file, points, frames, rate, arate, plates) in table {
+        let Some(rec) = load(file) else { return };
+        let m = rec.markers.as_ref().unwrap();
+        assert_eq!(m.n_markers(), points, "{file} markers");
+        assert_eq!(m.n_frames(), frames, "{file} frames");
+        let dt = m.times[1] - m.times[0];
+        assert!((dt - 1.0 / rate).abs() < 1e-9, "{file} rate {}", 1.0 / dt);
+        assert_eq!(rec.metadata["c3d.header"]["point_units"], "mm", "{file}");
+        // Robust range (5th–95th percentile): Plug-in Gait files also store model outputs
+        // (angles, moments) as points.
+        let mut zs: Vec<f64> = m
+            .positions
+            .iter()
+            .filter(|p| p.z.is_finite())
+            .map(|p| p.z)
+            .collect();
+        assert!(!zs.is_empty(), "{file}: no marker present");
+        zs.sort_by(f64::total_cmp);
+        let (lo, hi) = (zs[zs.len() / 20], zs[zs.len() * 19 / 20]);
+        assert!(
+            hi > 0.3 && hi < 2.5 && lo > -0.2,
+            "{file}: z 5–95 % in [{lo}, {hi}] m"
+        );
+        assert_eq!(
+            rec.plates.len(),
+            plates,
+            "{file} plates; warnings {:?}",
+            rec.warnings
+        );
+        let spf = (arate / rate).round() as usize;
+        for t in &rec.plates {
+            assert_eq!(t.times.len(), frames * spf, "{file} plate {}", t.plate);
+            assert!((t.times[1] - t.times[0] - 1.0 / arate).abs() < 1e-9);
+            assert!(t
+                .force
+                .iter()
+                .chain(&t.moment)
+                .all(|v| v.iter().all(|c| c.is_finite())));
+        }
+        assert!(rec.metadata["c3d.parameters"].contains_key("FORCE_PLATFORM:TYPE"));
+    }
+}
+
+// Physics: on every sample file the centre of pressure computed from the imported wrench
+// (ground reaction about the sensor origin) lies on the plate it was measured by, whenever the
+// vertical load exceeds 100 N. A wrong ORIGIN sign, corner order or moment sign puts it off
+// the plate by centimetres to metres. Margin 3 cm.
+#[test]
+fn centre_of_pressure_lies_on_its_plate_in_every_sample() {
+    for file in [
+        "Eb015pi.c3d",
+        "TYPE-2.C3D",
+        "TYPE-4.C3D",
+        "TYPE-3.c3d",
+        "gait-pig.c3d",
+        "analogfpscale03.c3d",
+    ] {
+        let Some(rec) = load(file) else { return };
+        for t in &rec.plates {
+            let g = geom(&rec, &t.plate);
+            let (mut loaded, mut off) = (0, 0);
+            let mut worst = Vector3::zeros();
+            for j in 0..t.times.len() {
+                if let Some(p) = cop(g, t, j) {
+                    loaded += 1;
+                    if !inside(g, p, 0.03) {
+                        off += 1;
+                        worst = p;
+                    }
+                }
+            }
+            println!(
+                "{file} plate {}: {loaded} loaded samples, {off} off the plate",
+                t.plate
+            );
+            assert!(
+                off * 100 <= loaded,
+                "{file} plate {}: {off} of {loaded} loaded samples put the CoP off the plate (e.g. {worst})",
+                t.plate
+            );
+        }
+    }
+}
+
+// Identity: TYPE-4.C3D holds the same raw counts as TYPE-2.C3D, with the six channels scaled
+// by `s4` and then the full 6×6 CAL_MATRIX, where TYPE-2 scales them by `s2` alone. So,
+// independently of the importer, TYPE-4 = CAL · diag(s4 / s2) · TYPE-2 channels (N, N·mm);
+// checked to 1e-4 of the peak (f32 parameters). Physically the two calibrations then agree on
+// the vertical force within 2.5 % and on the horizontal forces within 6 % (the TYPE-2 scales
+// are not exactly the CAL_MATRIX diagonal: 1.447 vs 1.527 for Fx); moments differ by up to
+// 26 % for the same reason (602.8 vs 741.9 for Mx) — a property of the sample files.
+#[test]
+fn type4_calibration_matches_type2_through_the_cal_matrix() {
+    let (Some(a), Some(b)) = (load("TYPE-2.C3D"), load("TYPE-4.C3D")) else {
+        return;
+    };
+    let num = |r: &Recording, k: &str| -> Vec<f64> {
+        r.metadata["c3d.parameters"][k]
+            .split(" (dims")
+            .next()
+            .unwrap()
+            .split(", ")
+            .map(|x| x.parse().unwrap())
+            .collect()
+    };
+    let (s2, s4, cal) = (
+        num(&a, "ANALOG:SCALE"),
+        num(&b, "ANALOG:SCALE"),
+        num(&b, "FORCE_PLATFORM:CAL_MATRIX"),
+    );
+    let (ta, tb) = (&a.plates[0], &b.plates[0]);
+    assert_eq!(ta.times.len(), tb.times.len());
+    let peak_f = ta.force.iter().map(|f| f.norm()).fold(0.0, f64::max);
+    let peak_m = ta.moment.iter().map(|m| m.norm()).fold(0.0, f64::max);
+    assert!(
+        peak_f > 300.0,
+        "TYPE-2 peak force {peak_f} N is not a foot strike"
+    );
+    let (mut e_f, mut e_m) = (0.0f64, 0.0f64);
+    let mut d = [0.0f64; 3];
+    for j in 0..ta.times.len() {
+        let ch2 = [
+            ta.force[j].x,
+            ta.force[j].y,
+            ta.force[j].z,
+            ta.moment[j].x * 1e3,
+            ta.moment[j].y * 1e3,
+            ta.moment[j].z * 1e3,
+        ];
+        let v: Vec<f64> = (0..6).map(|c| ch2[c] * s4[c] / s2[c]).collect();
+        let w: Vec<f64> = (0..6)
+            .map(|r| (0..6).map(|c| cal[r + 6 * c] * v[c]).sum())
+            .collect();
+        let f4 = Vector3::new(w[0], w[1], w[2]);
+        let m4 = Vector3::new(w[3], w[4], w[5]) * 1e-3;
+        e_f = e_f.max((f4 - tb.force[j]).norm());
+        e_m = e_m.max((m4 - tb.moment[j]).norm());
+        for k in 0..3 {
+            d[k] = d[k].max((ta.force[j][k] - tb.force[j][k]).abs());
+        }
+    }
+    println!("peak |F| {peak_f:.1} N, |M| {peak_m:.2} N m; identity error {e_f:.2e} N, {e_m:.2e} N m; TYPE-2 vs TYPE-4 force diff {d:?} N");
+    assert!(
+        e_f < 1e-4 * peak_f && e_m < 1e-4 * peak_m,
+        "CAL_MATRIX identity off: {e_f} N, {e_m} N m"
+    );
+    assert!(
+        d[2] < 0.025 * peak_f,
+        "vertical force differs by {} N",
+        d[2]
+    );
+    assert!(
+        d[0] < 0.06 * peak_f && d[1] < 0.06 * peak_f,
+        "horizontal forces differ by {d:?} N"
+    );
+    assert_eq!(a.plate_geometry, b.plate_geometry);
+}
+
+// TYPE-3.c3d: 4 plates, the first two Kistler (8 channels), the last two AMTI-like type 2.
+#[test]
+fn type3_file_gives_four_plates_with_upward_ground_reaction() {
+    let Some(rec) = load("TYPE-3.c3d") else {
+        return;
+    };
+    assert_eq!(rec.plates.len(), 4, "warnings: {:?}", rec.warnings);
+    for t in &rec.plates {
+        let g = geom(&rec, &t.plate);
+        let fz: Vec<f64> = (0..t.times.len()).map(|j| lab_force(g, t, j).z).collect();
+        let max = fz.iter().cloned().fold(f64::MIN, f64::max);
+        let min = fz.iter().cloned().fold(f64::MAX, f64::min);
+        println!(
+            "TYPE-3 plate {}: vertical GRF in [{min:.1}, {max:.1}] N",
+            t.plate
+        );
+        // A ground reaction pushes up: its vertical component is never strongly negative.
+        assert!(
+            min > -50.0,
+            "plate {}: vertical GRF down to {min} N",
+            t.plate
+        );
+    }
+}
+
+// gait-pig.c3d (Plug-in Gait walk): 2 plates, each struck once; peak vertical GRF of normal
+// walking is 1.0–1.3 body weight, i.e. 500–1500 N for adults (the file has no body mass);
+// during stance the CoP lies under the foot: within 12 cm (horizontal) of the ankle–toe line of
+// the nearer foot.
+#[test]
+fn gait_pig_has_physiological_grf_under_the_foot() {
+    let Some(rec) = load("gait-pig.c3d") else {
+        return;
+    };
+    assert_eq!(rec.plates.len(), 2);
+    let m = rec.markers.as_ref().unwrap();
+    let idx = |n: &str| {
+        m.names
+            .iter()
+            .position(|x| x.ends_with(n))
+            .unwrap_or_else(|| panic!("no marker {n} in {:?}", m.names))
+    };
+    let feet = [(idx("LANK"), idx("LTOE")), (idx("RANK"), idx("RTOE"))];
+    let spf = rec.plates[0].times.len() / m.n_frames();
+    for t in &rec.plates {
+        let g = geom(&rec, &t.plate);
+        let peak = (0..t.times.len())
+            .map(|j| lab_force(g, t, j).z)
+            .fold(f64::MIN, f64::max);
+        println!("gait-pig plate {}: peak vertical GRF {peak:.0} N", t.plate);
+        assert!(
+            (500.0..1500.0).contains(&peak),
+            "plate {} peak {peak} N",
+            t.plate
+        );
+        let mut worst: f64 = 0.0;
+        let mut n = 0;
+        for f in 0..m.n_frames() {
+            let j = f * spf;
+            let Some(p) = cop(g, t, j) else { continue };
+            if lab_force(g, t, j).z < 200.0 {
+                continue;
+            }
+            let d = feet
+                .iter()
+                .filter_map(|&(h, toe)| Some(seg_dist(p, m.get(f, h)?, m.get(f, toe)?)))
+                .fold(f64::MAX, f64::min);
+            if d < f64::MAX {
+                worst = worst.max(d);
+                n += 1;
+            }
+        }
+        println!(
+            "  {n} stance frames, worst CoP–foot distance {:.3} m",
+            worst
+        );
+        assert!(n > 10, "plate {}: only {n} stance frames", t.plate);
+        assert!(
+            worst < 0.12,
+            "plate {}: CoP {worst} m from the foot",
+            t.plate
+        );
+    }
+}
+
+/// Horizontal distance from `p` to the segment `a`–`b`.
+fn seg_dist(p: Vector3<f64>, a: Vector3<f64>, b: Vector3<f64>) -> f64 {
+    let (p, a, b) = (p.xy(), a.xy(), b.xy());
+    let ab = b - a;
+    let s = ((p - a).dot(&ab) / ab.norm_squared().max(1e-12)).clamp(0.0, 1.0);
+    (a + ab * s - p).norm()
+}
+
+// analogfpscale03.c3d: Vicon Nexus data already calibrated (SCALE 1, OFFSET 0, units N and
+// N·mm): the import must not rescale it — peak vertical GRF of a walk 500–1500 N, and the
+// unloaded plate reads ~0 (|F| < 20 N at the first sample).
+#[test]
+fn analogfpscale03_plates_are_already_calibrated() {
+    let Some(rec) = load("analogfpscale03.c3d") else {
+        return;
+    };
+    assert_eq!(rec.plates.len(), 2);
+    let mut peaks = vec![];
+    for t in &rec.plates {
+        let g = geom(&rec, &t.plate);
+        let peak = (0..t.times.len())
+            .map(|j| lab_force(g, t, j).z)
+            .fold(f64::MIN, f64::max);
+        println!(
+            "analogfpscale03 plate {}: peak vertical GRF {peak:.0} N, first |F| {:.1} N",
+            t.plate,
+            t.force[0].norm()
+        );
+        assert!(peak < 1500.0, "plate {} peak {peak} N", t.plate);
+        assert!(t.force[0].norm() < 20.0);
+        peaks.push(peak);
+    }
+    // One plate is struck (the other stays unloaded in this trial).
+    assert!(
+        peaks.iter().any(|p| (500.0..1500.0).contains(p)),
+        "peaks {peaks:?}"
+    );
+}
