@@ -213,8 +213,8 @@ fn type4_calibration_matches_type2_through_the_cal_matrix() {
         let m4 = Vector3::new(w[3], w[4], w[5]) * 1e-3;
         e_f = e_f.max((f4 - tb.force[j]).norm());
         e_m = e_m.max((m4 - tb.moment[j]).norm());
-        for k in 0..3 {
-            d[k] = d[k].max((ta.force[j][k] - tb.force[j][k]).abs());
+        for (k, dk) in d.iter_mut().enumerate() {
+            *dk = dk.max((ta.force[j][k] - tb.force[j][k]).abs());
         }
     }
     println!("peak |F| {peak_f:.1} N, |M| {peak_m:.2} N m; identity error {e_f:.2e} N, {e_m:.2e} N m; TYPE-2 vs TYPE-4 force diff {d:?} N");
@@ -356,4 +356,20 @@ fn analogfpscale03_plates_are_already_calibrated() {
         peaks.iter().any(|p| (500.0..1500.0).contains(p)),
         "peaks {peaks:?}"
     );
+}
+
+// Eb015pi.c3d carries SUBJECT:HEIGHT 1.63, WEIGHT 82.7, GENDER f: a complete subject;
+// gait-pig.c3d has no body mass or sex: no subject (exact values, 1e-4).
+#[test]
+fn eb015pi_subject_is_read() {
+    let Some(rec) = load("Eb015pi.c3d") else {
+        return;
+    };
+    let s = rec.subject.expect("subject");
+    assert!((s.stature - 1.63).abs() < 1e-6 && (s.mass - 82.7).abs() < 1e-4);
+    assert_eq!(s.sex, Sex::Female);
+    let Some(pig) = load("gait-pig.c3d") else {
+        return;
+    };
+    assert!(pig.subject.is_none());
 }
