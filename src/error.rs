@@ -75,6 +75,17 @@ pub enum Error {
     /// Refusing to overwrite the input file.
     #[error("refusing to write the output over the input file {0}; choose another output path")]
     OutputIsInput(PathBuf),
+    /// A text file (TRC, MOT, external-loads XML) that does not parse: 1-based line and column.
+    #[error("{path}:{line}:{column}: {what}")]
+    Parse {
+        path: PathBuf,
+        line: usize,
+        column: usize,
+        what: String,
+    },
+    /// A file that cannot be imported (unreadable C3D, inconsistent header or parameters).
+    #[error("{path}: cannot import: {what}")]
+    Import { path: PathBuf, what: String },
 }
 
 impl Error {
