@@ -22,7 +22,9 @@ pub enum Error {
     #[error("{path}: not a readable MCAP file: {what}")]
     Mcap { path: PathBuf, what: String },
     /// A channel the job needs is not in the recording.
-    #[error("{path}: no {role} channel found; the recording has these topics: {available}. {hint}")]
+    #[error(
+        "{path}: no {role} channel found; the recording has these topics: {available}. {hint}"
+    )]
     MissingChannel {
         path: PathBuf,
         role: String,
@@ -73,6 +75,9 @@ pub enum Error {
     /// Refusing to overwrite the input file.
     #[error("refusing to write the output over the input file {0}; choose another output path")]
     OutputIsInput(PathBuf),
+    /// Inputs to a dynamics computation that do not fit the model (sizes, indices, geometry).
+    #[error("inverse dynamics: {0}")]
+    Dynamics(String),
 }
 
 impl Error {

@@ -1,0 +1,324 @@
+//! The recursive Newton–Euler pass (Eq. 2–3) in the lab frame, allocation-free per frame.
+
+use nalgebra::{Matrix3, Vector3};
+
+use super::passive::{cardan_angles, cardan_rates, passive_torque};
+use crate::model::Model;
+use crate::{Error, Result};
+
+/// One segment's motion at one instant, lab frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegmentMotion {
+    /// Rotation from the segment frame to the lab frame (the paper's `T_i`).
+    pub rotation: Matrix3<f64>,
+    /// The segment frame's origin in the lab, m.
+    pub origin: Vector3<f64>,
+    /// Angular velocity, lab frame, rad/s.
+    pub omega: Vector3<f64>,
+    /// Angular acceleration, lab frame, rad/s².
+    pub alpha: Vector3<f64>,
+    /// Acceleration of the segment frame's origin, lab frame, m/s².
+    pub origin_acc: Vector3<f64>,
+}
+
+impl SegmentMotion {
+    /// A segment at rest at a pose.
+    pub fn at_rest(rotation: Matrix3<f64>, origin: Vector3<f64>) -> Self {
+        SegmentMotion {
+            rotation,
+            origin,
+            omega: Vector3::zeros(),
+            alpha: Vector3::zeros(),
+            origin_acc: Vector3::zeros(),
+        }
+    }
+
+    /// Position, lab, m, of a point given in the segment frame.
+    pub fn point(&self, local: &Vector3<f64>) -> Vector3<f64> {
+        self.origin + self.rotation * local
+    }
+
+    /// Acceleration, lab, m/s², of a point fixed in the segment, given in the segment frame:
+    /// `a = a_o + α×r + ω×(ω×r)`, `r = T·local`.
+    pub fn point_acc(&self, local: &Vector3<f64>) -> Vector3<f64> {
+        let r = self.rotation * local;
+        self.origin_acc + self.alpha.cross(&r) + self.omega.cross(&self.omega.cross(&r))
+    }
+}
+
+/// An external load on one segment, lab frame: a force through a point plus a free couple.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExternalWrench {
+    /// Index of the segment it acts on.
+    pub segment: usize,
+    /// Point of application (e.g. the centre of pressure), lab, m.
+    pub point: Vector3<f64>,
+    /// Force on the body, lab, N.
+    pub force: Vector3<f64>,
+    /// Free couple on the body, lab, N·m (e.g. a plate's free moment).
+    pub moment: Vector3<f64>,
+}
+
+/// The loads at one joint at one instant. See the module docs for the sign conventions.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct JointLoad {
+    /// Joint centre, lab, m (from the child's pose and `Joint::in_child`).
+    pub centre: Vector3<f64>,
+    /// Reaction force on the child from the parent, lab, N.
+    pub force: Vector3<f64>,
+    /// Net joint torque on the child from the parent about the joint centre, lab, N·m.
+    pub torque: Vector3<f64>,
+    /// Net torque on the parent's axes `[flexion (y), adduction (x), rotation (z)]`, N·m.
+    pub torque_axes: [f64; 3],
+    /// Cardan joint angles `[flexion, adduction, rotation]`, rad.
+    pub angles: [f64; 3],
+    /// Their rates, rad/s (`θ̇ = E(θ)⁻¹ ω_rel`).
+    pub rates: [f64; 3],
+    /// Passive torque per axis (Eq. 1), N·m; 0 where the joint has no element.
+    pub passive: [f64; 3],
+    /// Passive torque as a lab vector, N·m.
+    pub passive_lab: Vector3<f64>,
+    /// Muscular torque per axis = net − passive, N·m.
+    pub muscular: [f64; 3],
+    /// Muscular torque as a lab vector, N·m.
+    pub muscular_lab: Vector3<f64>,
+}
+
+/// The wrench left at the root: what the environment would have to add to the root segment
+/// for the motion and the external loads to be consistent (0 for perfect data).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Residual {
+    /// Residual force, lab, N.
+    pub force: Vector3<f64>,
+    /// Residual moment about the whole-body centre of mass, lab, N·m.
+    pub moment: Vector3<f64>,
+    /// The whole-body centre of mass, lab, m.
+    pub com: Vector3<f64>,
+}
+
+/// Output and workspace of [`inverse_dynamics`] for one model: built once, reused every frame
+/// (no allocation per frame).
+#[derive(Debug, Clone)]
+pub struct DynamicsFrame {
+    /// Per joint, in the order of `Model::joints`.
+    pub joints: Vec<JointLoad>,
+    /// The root residual.
+    pub residual: Residual,
+    /// Per segment, its centre of mass, lab, m.
+    pub com: Vec<Vector3<f64>>,
+    /// Force on each segment from its children and the external loads, lab, N.
+    acc_force: Vec<Vector3<f64>>,
+    /// Their moment about the segment's centre of mass, lab, N·m.
+    acc_moment: Vec<Vector3<f64>>,
+}
+
+impl DynamicsFrame {
+    /// Workspace for `model`. Fails if the model's tree is not ordered parents before
+    /// children or its joint indices are inconsistent (the recursion relies on both).
+    pub fn new(model: &Model) -> Result<Self> {
+        let n = model.segments.len();
+        if n == 0 {
+            return Err(Error::Dynamics(format!(
+                "model {:?} has no segments",
+                model.variant
+            )));
+        }
+        for (i, seg) in model.segments.iter().enumerate() {
+            match (i, seg.parent, seg.joint) {
+                (0, None, None) => {}
+                (0, _, _) => {
+                    return Err(Error::Dynamics(format!(
+                        "root segment {:?} must have no parent and no joint",
+                        seg.name
+                    )))
+                }
+                (_, Some(p), Some(j)) if p < i && j < model.joints.len() => {
+                    let joint = &model.joints[j];
+                    if joint.parent != p || joint.child != i {
+                        return Err(Error::Dynamics(format!(
+                            "joint {:?} connects segments {}→{}, but segment {:?} (index {i}) \
+                             names parent {p} and that joint",
+                            joint.name, joint.parent, joint.child, seg.name
+                        )));
+                    }
+                }
+                _ => {
+                    return Err(Error::Dynamics(format!(
+                        "segment {:?} (index {i}) needs a parent listed before it and a valid \
+                         joint index",
+                        seg.name
+                    )))
+                }
+            }
+        }
+        Ok(DynamicsFrame {
+            joints: vec![JointLoad::default(); model.joints.len()],
+            residual: Residual::default(),
+            com: vec![Vector3::zeros(); n],
+            acc_force: vec![Vector3::zeros(); n],
+            acc_moment: vec![Vector3::zeros(); n],
+        })
+    }
+}
+
+/// Recursive Newton–Euler inverse dynamics for one frame (Eq. 2–3), lab frame, from the
+/// terminal segments to the root; fills `out`.
+///
+/// `motion[i]` is segment `i`'s motion; `external` the loads on the body (force plates, …).
+/// The centre-of-mass acceleration of each segment follows from its motion,
+/// `a_c = a_o + α×r + ω×(ω×r)`, `r = T·com`. Fails (without touching the outputs' meaning)
+/// if the lengths do not match the model or a wrench names a segment that does not exist.
+pub fn inverse_dynamics(
+    model: &Model,
+    motion: &[SegmentMotion],
+    external: &[ExternalWrench],
+    out: &mut DynamicsFrame,
+) -> Result<()> {
+    let n = model.segments.len();
+    if motion.len() != n || out.com.len() != n || out.joints.len() != model.joints.len() {
+        return Err(Error::Dynamics(format!(
+            "model {:?} has {n} segments and {} joints, but {} segment motions and a workspace \
+             for {} segments were given",
+            model.variant,
+            model.joints.len(),
+            motion.len(),
+            out.com.len()
+        )));
+    }
+    let g = model.gravity;
+
+    // Centres of mass, and the whole-body centre of mass for the residual.
+    let mut mass = 0.0;
+    let mut mass_com = Vector3::zeros();
+    for (i, seg) in model.segments.iter().enumerate() {
+        let c = motion[i].point(&seg.com);
+        out.com[i] = c;
+        out.acc_force[i] = Vector3::zeros();
+        out.acc_moment[i] = Vector3::zeros();
+        mass += seg.mass;
+        mass_com += seg.mass * c;
+    }
+
+    // External loads: force through the point plus a free couple, about each segment's CoM.
+    for w in external {
+        if w.segment >= n {
+            return Err(Error::Dynamics(format!(
+                "an external wrench names segment index {}, but model {:?} has {n} segments",
+                w.segment, model.variant
+            )));
+        }
+        out.acc_force[w.segment] += w.force;
+        out.acc_moment[w.segment] += (w.point - out.com[w.segment]).cross(&w.force) + w.moment;
+    }
+
+    // Terminal segments first: children have larger indices than their parents.
+    for i in (1..n).rev() {
+        let seg = &model.segments[i];
+        let m = &motion[i];
+        let (Some(p), Some(j)) = (seg.parent, seg.joint) else {
+            return Err(Error::Dynamics(format!(
+                "segment {:?} (index {i}) has no parent; only the root may",
+                seg.name
+            )));
+        };
+        let joint = &model.joints[j];
+        let (f, tau, centre) = segment_balance(seg, m, &out.com[i], &g, &joint.in_child, out, i);
+
+        // Hand the joint's reaction to the parent: it acts there as −f, −τ at the centre.
+        let cp = out.com[p];
+        out.acc_force[p] -= f;
+        out.acc_moment[p] -= tau + (centre - cp).cross(&f);
+
+        // Resolve on the parent's axes and split off the passive torque (Eq. 1).
+        // Departure: Eq. 3 adds T_i·n^p with n^p in the child's frame; Eq. 1's n^p (its −c·φ̇
+        // damps) is the torque on the child along +φ, so muscles make net − passive, and we
+        // resolve on the parent's axes as the joint angles are measured there.
+        let mp = &motion[p];
+        let tp = &mp.rotation;
+        let local = tp.transpose() * tau;
+        let torque_axes = [local.y, local.x, local.z];
+        // Rotation child → parent away from rest: R = Tpᵀ·Tc·restᵀ.
+        let rest = joint.rest.to_rotation_matrix();
+        let r_rel = tp.transpose() * m.rotation * rest.matrix().transpose();
+        let angles = cardan_angles(&r_rel);
+        let omega_rel = tp.transpose() * (m.omega - mp.omega);
+        let rates = cardan_rates(&angles, &omega_rel);
+        let mut passive = [0.0; 3];
+        for k in 0..3 {
+            if let Some(el) = &joint.passive[k] {
+                passive[k] = passive_torque(el, angles[k], rates[k]);
+            }
+        }
+        // Axis order [flexion=y, adduction=x, rotation=z] → parent-frame (x, y, z).
+        let passive_lab = tp * Vector3::new(passive[1], passive[0], passive[2]);
+        let muscular = [
+            torque_axes[0] - passive[0],
+            torque_axes[1] - passive[1],
+            torque_axes[2] - passive[2],
+        ];
+        out.joints[j] = JointLoad {
+            centre,
+            force: f,
+            torque: tau,
+            torque_axes,
+            angles,
+            rates,
+            passive,
+            passive_lab,
+            muscular,
+            muscular_lab: tau - passive_lab,
+        };
+    }
+
+    // The root: whatever is left unbalanced is the residual.
+    let root = &model.segments[0];
+    let (f, tau_c, _) = segment_balance(
+        root,
+        &motion[0],
+        &out.com[0],
+        &g,
+        &root.com, // the "joint" at the CoM: τ is then about the CoM
+        out,
+        0,
+    );
+    let com = if mass > 0.0 {
+        mass_com / mass
+    } else {
+        out.com[0]
+    };
+    out.residual = Residual {
+        force: f,
+        moment: tau_c + (out.com[0] - com).cross(&f),
+        com,
+    };
+    Ok(())
+}
+
+/// Eq. 2 and Eq. 3 for one segment: the force `f` and couple `τ` (about the point `at`,
+/// given in the segment frame) that the parent must apply for the segment's motion, given
+/// what its children and the external loads already apply (in `out`'s accumulators).
+/// Returns `(f, τ, point in lab)`.
+fn segment_balance(
+    seg: &crate::model::Segment,
+    m: &SegmentMotion,
+    c: &Vector3<f64>,
+    g: &Vector3<f64>,
+    at: &Vector3<f64>,
+    out: &DynamicsFrame,
+    i: usize,
+) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+    let a_c = m.point_acc(&seg.com);
+    // Eq. 2: f_i = Σ f_children + m·a_c − Σ f_E − m·g
+    let f = seg.mass * (a_c - g) - out.acc_force[i];
+    // Rate of change of angular momentum about the CoM, lab: T(I ω̇ + ω×Iω) in body terms
+    // equals I_lab α + ω × I_lab ω with I_lab = T I Tᵀ.
+    let t = &m.rotation;
+    let w_b = t.transpose() * m.omega;
+    let a_b = t.transpose() * m.alpha;
+    let dh = t * (seg.inertia * a_b + w_b.cross(&(seg.inertia * w_b)));
+    let centre = m.point(at);
+    // Eq. 3 (without the passive terms, which are split off afterwards):
+    // τ_i = Σ children + dH − (r_j − r_c)×f − Σ_E[(r_E − r_c)×f_E + n_E]
+    let tau = dh - (centre - c).cross(&f) - out.acc_moment[i];
+    (f, tau, centre)
+}
