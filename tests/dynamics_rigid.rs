@@ -2,10 +2,10 @@
 //! moments of a static chain, the passive/muscular split, and force-plate loads.
 
 use bodyload::dynamics::{
-    assign_plates_to_feet, foot_segments, inverse_dynamics, passive_torque, plate_load,
-    DynamicsFrame, ExternalWrench, SegmentMotion, DEFAULT_LOAD_THRESHOLD,
+    assign_plates_to_feet, foot_segments, inverse_dynamics, plate_load, DynamicsFrame,
+    ExternalWrench, SegmentMotion, DEFAULT_LOAD_THRESHOLD,
 };
-use bodyload::model::{Joint, Model, PassiveElement, Segment, STANDARD_GRAVITY};
+use bodyload::model::{passive_torque, Joint, Model, PassiveElement, Segment, STANDARD_GRAVITY};
 use bodyload::recording::PlateGeometry;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
@@ -51,6 +51,7 @@ fn model(names: &[&str], parents: &[usize], masses: &[f64], coms: &[Vector3<f64>
         joints,
         gravity: Vector3::new(0.0, 0.0, -STANDARD_GRAVITY),
         data_hash: String::new(),
+        standing_root: nalgebra::Isometry3::identity(),
     }
 }
 
@@ -207,7 +208,7 @@ fn static_chain_torques_equal_gravity_moments() {
 /// The passive/muscular split (Eq. 1): a knee-like joint flexed by θ about the parent's y
 /// with rate θ̇: the reported angle and rate are θ and θ̇ (Cardan extraction and E⁻¹ω),
 /// the passive flexion torque is Eq. 1 at (θ, θ̇), and muscular = net − passive, per axis and
-/// as lab vectors. Tolerance 1e-12.
+/// as lab vectors. Tolerance 1e-12 (angles, rates), relative 1e-12 (torques).
 #[test]
 fn passive_torque_is_split_off() {
     let mut m = model(
@@ -244,11 +245,13 @@ fn passive_torque_is_split_off() {
     let j = out.joints[0];
     assert!((j.angles[0] - theta).abs() < 1e-12 && j.angles[1].abs() < 1e-12);
     assert!((j.rates[0] - theta_dot).abs() < 1e-12 && j.rates[2].abs() < 1e-12);
+    // Relative 1e-12: the steep exponential amplifies the angle's round-off.
     let p = passive_torque(&knee, theta, theta_dot);
-    assert!((j.passive[0] - p).abs() < 1e-12 && j.passive[1] == 0.0);
-    assert!((j.muscular[0] - (j.torque_axes[0] - p)).abs() < 1e-12);
-    assert!((j.passive_lab - tp * Vector3::new(0.0, p, 0.0)).norm() < 1e-12);
-    assert!((j.muscular_lab - (j.torque - j.passive_lab)).norm() < 1e-12);
+    let tol = 1e-12 * p.abs();
+    assert!((j.passive[0] - p).abs() < tol && j.passive[1] == 0.0);
+    assert!((j.muscular[0] - (j.torque_axes[0] - p)).abs() < tol);
+    assert!((j.passive_lab - tp * Vector3::new(0.0, p, 0.0)).norm() < tol);
+    assert!((j.muscular_lab - (j.torque - j.passive_lab)).norm() < tol);
 }
 
 /// Mismatched inputs are errors, not panics.

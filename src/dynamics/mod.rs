@@ -16,9 +16,8 @@
 //!   component tends to rotate the child about the parent's `+y` / `+x` / `+z` axis, i.e. to
 //!   *increase* the joint's Cardan angle of the same name (exactly so for flexion, whose Cardan
 //!   axis is the parent's `y`; for adduction and rotation at small angles of the other axes).
-//! * **Joint angles** `[flexion, adduction, rotation]`: Cardan angles `y–x–z` of the child's
-//!   rotation away from its standing (rest) orientation, in the parent's frame:
-//!   `R_parent→child_in_parent = Ry(θf)·Rx(θa)·Rz(θr)·rest`.
+//! * **Joint angles** `[flexion, adduction, rotation]`: the Cardan angles `y–x′–z″` of
+//!   [`crate::kinematics`]: `T_parentᵀ·T_child = Ry(θf)·Rx(θa)·Rz(θr)·rest`.
 //! * **Passive torque** `passive` (Eq. 1): the torque the joint's passive elements exert on the
 //!   child about each parent axis, with the same sign convention (positive increases the
 //!   angle, so the elastic terms resist large excursions and `−c·φ̇` damps).
@@ -34,7 +33,7 @@ mod plates;
 pub use newton_euler::{
     inverse_dynamics, DynamicsFrame, ExternalWrench, JointLoad, Residual, SegmentMotion,
 };
-pub use passive::{cardan_angles, cardan_rate_matrix, cardan_rates, passive_torque};
+pub use passive::{cardan_rate_matrix, cardan_rates};
 pub use plates::{
     assign_plates_to_feet, foot_segments, plate_load, PlateLoad, DEFAULT_LOAD_THRESHOLD,
 };

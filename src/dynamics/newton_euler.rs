@@ -1,9 +1,10 @@
 //! The recursive Newton–Euler pass (Eq. 2–3) in the lab frame, allocation-free per frame.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
-use super::passive::{cardan_angles, cardan_rates, passive_torque};
-use crate::model::Model;
+use super::passive::cardan_rates;
+use crate::kinematics::angles_from_rotation;
+use crate::model::{passive_torque, Model};
 use crate::{Error, Result};
 
 /// One segment's motion at one instant, lab frame.
@@ -110,6 +111,8 @@ pub struct DynamicsFrame {
     acc_force: Vec<Vector3<f64>>,
     /// Their moment about the segment's centre of mass, lab, N·m.
     acc_moment: Vec<Vector3<f64>>,
+    /// Per joint, `restᵀ` as a matrix (precomputed).
+    rest_t: Vec<Matrix3<f64>>,
 }
 
 impl DynamicsFrame {
@@ -157,6 +160,11 @@ impl DynamicsFrame {
             com: vec![Vector3::zeros(); n],
             acc_force: vec![Vector3::zeros(); n],
             acc_moment: vec![Vector3::zeros(); n],
+            rest_t: model
+                .joints
+                .iter()
+                .map(|j| j.rest.to_rotation_matrix().matrix().transpose())
+                .collect(),
         })
     }
 }
@@ -237,10 +245,10 @@ pub fn inverse_dynamics(
         let tp = &mp.rotation;
         let local = tp.transpose() * tau;
         let torque_axes = [local.y, local.x, local.z];
-        // Rotation child → parent away from rest: R = Tpᵀ·Tc·restᵀ.
-        let rest = joint.rest.to_rotation_matrix();
-        let r_rel = tp.transpose() * m.rotation * rest.matrix().transpose();
-        let angles = cardan_angles(&r_rel);
+        // Rotation from rest in the parent's frame, q = Tpᵀ·Tc·restᵀ (crate::kinematics).
+        let r_rel = tp.transpose() * m.rotation * out.rest_t[j];
+        let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r_rel));
+        let angles = angles_from_rotation(&q);
         let omega_rel = tp.transpose() * (m.omega - mp.omega);
         let rates = cardan_rates(&angles, &omega_rel);
         let mut passive = [0.0; 3];

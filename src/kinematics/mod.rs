@@ -38,7 +38,10 @@ pub fn forward_kinematics(
         let Some(j) = seg.joint else { continue };
         let joint = &model.joints[j];
         let parent = poses[joint.parent];
-        let q = joint_rotations.get(j).copied().unwrap_or_else(UnitQuaternion::identity);
+        let q = joint_rotations
+            .get(j)
+            .copied()
+            .unwrap_or_else(UnitQuaternion::identity);
         let rot = parent.rotation * q * joint.rest;
         let centre = parent.transform_point(&joint.in_parent.into()).coords;
         let origin = centre - rot * joint.in_child;
@@ -62,7 +65,10 @@ pub fn joint_rotations(model: &Model, poses: &[Isometry3<f64>]) -> Vec<UnitQuate
 /// Joint angles `[flexion, adduction, rotation]` (rad, in [`crate::model::Axis`] order) of
 /// every joint, from segment poses; sequence and signs in the module docs.
 pub fn joint_angles(model: &Model, poses: &[Isometry3<f64>]) -> Vec<[f64; 3]> {
-    joint_rotations(model, poses).iter().map(angles_from_rotation).collect()
+    joint_rotations(model, poses)
+        .iter()
+        .map(angles_from_rotation)
+        .collect()
 }
 
 /// `R_y(a)·R_x(b)·R_z(c)` for angles `[a, b, c]` = `[flexion, adduction, rotation]`.

@@ -133,7 +133,9 @@ fn frame_from_z(z_dir: &Vector3<f64>) -> Option<Rotation3<f64>> {
     let z = z_dir.try_normalize(1e-12)?;
     let y = (Vector3::y() - z * z.dot(&Vector3::y())).try_normalize(1e-9)?;
     let x = y.cross(&z);
-    Some(Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z])))
+    Some(Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[
+        x, y, z,
+    ])))
 }
 
 fn check_subject(subject: &Subject) -> Result<()> {
@@ -169,7 +171,15 @@ fn standard_segments(
         .collect();
     let row = |id: &toml::Spanned<String>, field: &str| {
         rows.get(id.get_ref().as_str()).copied().ok_or_else(|| {
-            src.error(id, field, format!("no de Leva row {:?} for sex {:?}", id.get_ref(), subject.sex))
+            src.error(
+                id,
+                field,
+                format!(
+                    "no de Leva row {:?} for sex {:?}",
+                    id.get_ref(),
+                    subject.sex
+                ),
+            )
         })
     };
     let row_length = |r: &super::data::DeLevaRow| r.length_mm * h / r.reference_stature_mm;
@@ -207,7 +217,10 @@ fn standard_segments(
         segs.push(StdSegment {
             name: s.name.get_ref().clone(),
             parent: s.parent.as_ref().map(|p| index[p.get_ref().as_str()]),
-            pose: Isometry3::from_parts(Translation3::from(o), UnitQuaternion::from_rotation_matrix(&rot)),
+            pose: Isometry3::from_parts(
+                Translation3::from(o),
+                UnitQuaternion::from_rotation_matrix(&rot),
+            ),
             length: (a - o).norm(),
             mass: 0.0,
             com: Vector3::zeros(),
@@ -219,7 +232,11 @@ fn standard_segments(
     let mut groups: BTreeMap<(String, String, String), Vec<usize>> = BTreeMap::new();
     for (i, s) in data.segment.iter().enumerate() {
         groups
-            .entry((s.deleva.get_ref().clone(), s.deleva_ends[0].get_ref().clone(), s.deleva_ends[1].get_ref().clone()))
+            .entry((
+                s.deleva.get_ref().clone(),
+                s.deleva_ends[0].get_ref().clone(),
+                s.deleva_ends[1].get_ref().clone(),
+            ))
             .or_default()
             .push(i);
     }
@@ -239,7 +256,11 @@ fn standard_segments(
         // de Leva's axes: longitudinal along the row's ends, transverse = medio-lateral (y),
         // sagittal = antero-posterior, perpendicular to both.
         let rot = frame_from_z(&(e1 - e0)).ok_or_else(|| {
-            src.error(&first.deleva_ends[1], "deleva_ends", "the two ends coincide")
+            src.error(
+                &first.deleva_ends[1],
+                "deleva_ends",
+                "the two ends coincide",
+            )
         })?;
         let radii = Vector3::new(r.radii_pct[0], r.radii_pct[1], r.radii_pct[2]) * (len / 100.0);
         let i_tot = rot.matrix()
@@ -262,9 +283,12 @@ fn standard_segments(
                     let o = seg.pose.translation.vector;
                     let a = at(&s.axis_to);
                     let c = o + (a - o) * p.com_from_origin;
-                    let rr = Vector3::new(p.radii_pct[0], p.radii_pct[1], p.radii_pct[2]) * (seg.length / 100.0);
+                    let rr = Vector3::new(p.radii_pct[0], p.radii_pct[1], p.radii_pct[2])
+                        * (seg.length / 100.0);
                     let rm = seg.pose.rotation.to_rotation_matrix();
-                    let inertia = rm.matrix() * Matrix3::from_diagonal(&rr.component_mul(&rr).scale(m)) * rm.matrix().transpose();
+                    let inertia = rm.matrix()
+                        * Matrix3::from_diagonal(&rr.component_mul(&rr).scale(m))
+                        * rm.matrix().transpose();
                     rest_m -= m;
                     rest_mc -= c * m;
                     rest_i -= inertia + parallel_axis(&(c - c_tot)) * m;
@@ -272,9 +296,18 @@ fn standard_segments(
                 }
             }
         }
-        let ri = remainder.ok_or_else(|| src.plain(format!("de Leva row {:?}: no remainder segment", r.id.get_ref())))?;
+        let ri = remainder.ok_or_else(|| {
+            src.plain(format!(
+                "de Leva row {:?}: no remainder segment",
+                r.id.get_ref()
+            ))
+        })?;
         if rest_m <= 0.0 {
-            return Err(src.error(&data.segment[ri].name, "part", "the explicit parts take all of the row's mass"));
+            return Err(src.error(
+                &data.segment[ri].name,
+                "part",
+                "the explicit parts take all of the row's mass",
+            ));
         }
         let c_rest = rest_mc / rest_m;
         rest_i -= parallel_axis(&(c_rest - c_tot)) * rest_m;
@@ -307,16 +340,25 @@ pub fn build(data: &ModelData, subject: &Subject, variant: &Variant) -> Result<M
     check_subject(subject)?;
     let src = &data.source;
     let (std, landmarks) = standard_segments(data, subject)?;
-    let index: HashMap<&str, usize> = std.iter().enumerate().map(|(i, s)| (s.name.as_str(), i)).collect();
+    let index: HashMap<&str, usize> = std
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (s.name.as_str(), i))
+        .collect();
 
     // Resolve the variant.
-    let (keep_names, rename, name): (Vec<String>, BTreeMap<String, String>, String) = match variant {
+    let (keep_names, rename, name): (Vec<String>, BTreeMap<String, String>, String) = match variant
+    {
         Variant::Preset { name, .. } => {
             let v = data.variant.iter().find(|v| v.name.get_ref() == name).ok_or_else(|| {
                 let names: Vec<&str> = data.variant.iter().map(|v| v.name.get_ref().as_str()).collect();
                 Error::BadOption(format!("no variant {name:?} in {}; presets: {}; or give a comma list of segments to keep", src.origin, names.join(", ")))
             })?;
-            (v.keep.iter().map(|k| k.get_ref().clone()).collect(), v.rename.clone(), variant.to_string())
+            (
+                v.keep.iter().map(|k| k.get_ref().clone()).collect(),
+                v.rename.clone(),
+                variant.to_string(),
+            )
         }
         Variant::Keep { segments, .. } => (segments.clone(), BTreeMap::new(), variant.to_string()),
     };
@@ -324,11 +366,17 @@ pub fn build(data: &ModelData, subject: &Subject, variant: &Variant) -> Result<M
     for k in &keep_names {
         let i = *index.get(k.as_str()).ok_or_else(|| {
             let all: Vec<&str> = std.iter().map(|s| s.name.as_str()).collect();
-            Error::BadOption(format!("variant {name:?}: {k:?} is not a segment of the model; segments: {}", all.join(", ")))
+            Error::BadOption(format!(
+                "variant {name:?}: {k:?} is not a segment of the model; segments: {}",
+                all.join(", ")
+            ))
         })?;
         kept[i] = true;
     }
-    let root = std.iter().position(|s| s.parent.is_none()).ok_or_else(|| src.plain("no root segment"))?;
+    let root = std
+        .iter()
+        .position(|s| s.parent.is_none())
+        .ok_or_else(|| src.plain("no root segment"))?;
     if !kept[root] {
         return Err(Error::BadOption(format!("variant {name:?} removes the root segment {:?}; every variant keeps it (removed segments merge towards it)", std[root].name)));
     }
@@ -359,7 +407,8 @@ pub fn build(data: &ModelData, subject: &Subject, variant: &Variant) -> Result<M
             break;
         }
     }
-    let model_index: HashMap<usize, usize> = order.iter().enumerate().map(|(m, &s)| (s, m)).collect();
+    let model_index: HashMap<usize, usize> =
+        order.iter().enumerate().map(|(m, &s)| (s, m)).collect();
 
     // Merge (Eq. 7–9) in the lab at standing, then express in the kept segment's frame.
     let mut segments = Vec::with_capacity(order.len());
@@ -368,10 +417,14 @@ pub fn build(data: &ModelData, subject: &Subject, variant: &Variant) -> Result<M
             .chain((0..std.len()).filter(|&i| i != k && target(i) == k))
             .collect();
         let mass: f64 = members.iter().map(|&i| std[i].mass).sum(); // Eq. 7
-        let com_lab = members.iter().map(|&i| std[i].com * std[i].mass).sum::<Vector3<f64>>() / mass; // Eq. 8
-        // Eq. 9 with the full tensor: each inertia is already in lab axes (the rotation iTi of
-        // Eq. 8–9), plus m(|p|²E − ppᵀ) about the merged CoM. With aligned principal axes this
-        // is Eq. 9's I_d + m(p_d'² + p_d''²), d', d'' the two coordinates other than d.
+        let com_lab = members
+            .iter()
+            .map(|&i| std[i].com * std[i].mass)
+            .sum::<Vector3<f64>>()
+            / mass; // Eq. 8
+                    // Eq. 9 with the full tensor: each inertia is already in lab axes (the rotation iTi of
+                    // Eq. 8–9), plus m(|p|²E − ppᵀ) about the merged CoM. With aligned principal axes this
+                    // is Eq. 9's I_d + m(p_d'² + p_d''²), d', d'' the two coordinates other than d.
         let inertia_lab = members
             .iter()
             .map(|&i| std[i].inertia + parallel_axis(&(std[i].com - com_lab)) * std[i].mass)
@@ -380,7 +433,10 @@ pub fn build(data: &ModelData, subject: &Subject, variant: &Variant) -> Result<M
         let rt = pose.rotation.to_rotation_matrix().transpose();
         let com = rt * (com_lab - pose.translation.vector);
         let inertia = rt.matrix() * inertia_lab * rt.matrix().transpose();
-        let name = rename.get(&std[k].name).cloned().unwrap_or_else(|| std[k].name.clone());
+        let name = rename
+            .get(&std[k].name)
+            .cloned()
+            .unwrap_or_else(|| std[k].name.clone());
         segments.push(Segment {
             name,
             parent: std[k].parent.map(|p| model_index[&target(p)]),
@@ -407,7 +463,17 @@ pub fn build(data: &ModelData, subject: &Subject, variant: &Variant) -> Result<M
         let passive_of = |r: &Option<super::data::PassiveRef>| {
             r.as_ref().map(|r| {
                 let c = &data.passive_element[r.element.get_ref()];
-                PassiveElement { k1: c.k1, k2: c.k2, k3: c.k3, k4: c.k4, k5: c.k5, k6: c.k6, c: c.c, sign: r.sign, offset: r.offset }
+                PassiveElement {
+                    k1: c.k1,
+                    k2: c.k2,
+                    k3: c.k3,
+                    k4: c.k4,
+                    k5: c.k5,
+                    k6: c.k6,
+                    c: c.c,
+                    sign: r.sign,
+                    offset: r.offset,
+                }
             })
         };
         joints.push(Joint {
@@ -417,8 +483,16 @@ pub fn build(data: &ModelData, subject: &Subject, variant: &Variant) -> Result<M
             in_parent: pp.inverse_transform_point(&centre.into()).coords,
             in_child: pc.inverse_transform_point(&centre.into()).coords,
             rest: pp.rotation.inverse() * pc.rotation,
-            free: if variant.sagittal() { [true, false, false] } else { [true; 3] },
-            passive: [passive_of(&jd.passive.flexion), passive_of(&jd.passive.adduction), passive_of(&jd.passive.rotation)],
+            free: if variant.sagittal() {
+                [true, false, false]
+            } else {
+                [true; 3]
+            },
+            passive: [
+                passive_of(&jd.passive.flexion),
+                passive_of(&jd.passive.adduction),
+                passive_of(&jd.passive.rotation),
+            ],
         });
     }
 
@@ -426,8 +500,18 @@ pub fn build(data: &ModelData, subject: &Subject, variant: &Variant) -> Result<M
     let canonical = super::data::to_toml(data)?;
     let mut hasher = Sha256::new();
     hasher.update(canonical.as_bytes());
-    hasher.update(format!("\nvariant={name}\nstature={:?}\nmass={:?}\nsex={:?}\n", subject.stature, subject.mass, subject.sex).as_bytes());
-    let data_hash = hasher.finalize().iter().map(|b| format!("{b:02x}")).collect();
+    hasher.update(
+        format!(
+            "\nvariant={name}\nstature={:?}\nmass={:?}\nsex={:?}\n",
+            subject.stature, subject.mass, subject.sex
+        )
+        .as_bytes(),
+    );
+    let data_hash = hasher
+        .finalize()
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
 
     Ok(Model {
         variant: name,

@@ -94,7 +94,12 @@ impl SourceInfo {
     }
 
     /// An error about a spanned value: "line L, column C, field `f`: what".
-    pub(crate) fn error<T>(&self, at: &Spanned<T>, field: &str, what: impl std::fmt::Display) -> Error {
+    pub(crate) fn error<T>(
+        &self,
+        at: &Spanned<T>,
+        field: &str,
+        what: impl std::fmt::Display,
+    ) -> Error {
         let (l, c) = self.line_col(at.span().start);
         let where_ = if l == 0 {
             format!("field `{field}`")
@@ -354,11 +359,29 @@ fn validate(d: &ModelData) -> Result<()> {
     let mut rows = HashSet::new();
     for r in &d.deleva {
         if !rows.insert((r.id.get_ref().clone(), r.sex == Sex::Male)) {
-            return Err(src.error(&r.id, "id", format!("de Leva row {:?} appears twice for one sex", r.id.get_ref())));
+            return Err(src.error(
+                &r.id,
+                "id",
+                format!("de Leva row {:?} appears twice for one sex", r.id.get_ref()),
+            ));
         }
-        let nums = [r.length_mm, r.mass_pct, r.com_pct, r.reference_stature_mm, r.reference_mass_kg];
-        if nums.iter().chain(&r.radii_pct).any(|v| !v.is_finite() || *v <= 0.0) {
-            return Err(src.error(&r.id, "id", "de Leva row has a non-positive or non-finite number"));
+        let nums = [
+            r.length_mm,
+            r.mass_pct,
+            r.com_pct,
+            r.reference_stature_mm,
+            r.reference_mass_kg,
+        ];
+        if nums
+            .iter()
+            .chain(&r.radii_pct)
+            .any(|v| !v.is_finite() || *v <= 0.0)
+        {
+            return Err(src.error(
+                &r.id,
+                "id",
+                "de Leva row has a non-positive or non-finite number",
+            ));
         }
     }
     let row_ids: HashSet<&str> = d.deleva.iter().map(|r| r.id.get_ref().as_str()).collect();
@@ -372,7 +395,11 @@ fn validate(d: &ModelData) -> Result<()> {
         for t in &lm.offset {
             let len = t.length.get_ref().as_str();
             if len != "stature" && !row_ids.contains(len) {
-                return Err(src.error(&t.length, "length", format!("{len:?} is neither \"stature\" nor a de Leva row id")));
+                return Err(src.error(
+                    &t.length,
+                    "length",
+                    format!("{len:?} is neither \"stature\" nor a de Leva row id"),
+                ));
             }
             if !t.times.is_finite() {
                 return Err(src.error(&t.length, "times", "not a finite number"));
@@ -399,12 +426,23 @@ fn validate(d: &ModelData) -> Result<()> {
     let roots: Vec<&SegmentDef> = d.segment.iter().filter(|s| s.parent.is_none()).collect();
     if roots.len() != 1 {
         let names: Vec<&str> = roots.iter().map(|s| s.name.get_ref().as_str()).collect();
-        return Err(src.plain(format!("the model needs exactly one segment without a parent (the root); found {}: {names:?}", roots.len())));
+        return Err(src.plain(format!(
+            "the model needs exactly one segment without a parent (the root); found {}: {names:?}",
+            roots.len()
+        )));
     }
     for s in &d.segment {
         if let Some(p) = &s.parent {
             if !seg_names.contains_key(p.get_ref().as_str()) {
-                return Err(src.error(p, "parent", format!("segment {:?} has parent {:?}, which is not a segment of this model", s.name.get_ref(), p.get_ref())));
+                return Err(src.error(
+                    p,
+                    "parent",
+                    format!(
+                        "segment {:?} has parent {:?}, which is not a segment of this model",
+                        s.name.get_ref(),
+                        p.get_ref()
+                    ),
+                ));
             }
         }
         mark(&s.origin, "origin")?;
@@ -412,7 +450,11 @@ fn validate(d: &ModelData) -> Result<()> {
         mark(&s.deleva_ends[0], "deleva_ends")?;
         mark(&s.deleva_ends[1], "deleva_ends")?;
         if !row_ids.contains(s.deleva.get_ref().as_str()) {
-            return Err(src.error(&s.deleva, "deleva", format!("no de Leva row with id {:?}", s.deleva.get_ref())));
+            return Err(src.error(
+                &s.deleva,
+                "deleva",
+                format!("no de Leva row with id {:?}", s.deleva.get_ref()),
+            ));
         }
         if let Some(p) = &s.part {
             let ok = (0.0..1.0).contains(&p.mass_share)
@@ -420,7 +462,11 @@ fn validate(d: &ModelData) -> Result<()> {
                 && p.com_from_origin.is_finite()
                 && p.radii_pct.iter().all(|r| r.is_finite() && *r > 0.0);
             if !ok {
-                return Err(src.error(&s.name, "part", "mass_share must be in (0, 1), com_from_origin finite, radii_pct positive"));
+                return Err(src.error(
+                    &s.name,
+                    "part",
+                    "mass_share must be in (0, 1), com_from_origin finite, radii_pct positive",
+                ));
             }
         }
     }
@@ -430,7 +476,11 @@ fn validate(d: &ModelData) -> Result<()> {
         let mut cur = s;
         while let Some(p) = &cur.parent {
             if !seen.insert(cur.name.get_ref().as_str()) {
-                return Err(src.error(&s.name, "parent", "the parent chain of this segment is a cycle"));
+                return Err(src.error(
+                    &s.name,
+                    "parent",
+                    "the parent chain of this segment is a cycle",
+                ));
             }
             cur = seg_names[p.get_ref().as_str()];
         }
@@ -438,7 +488,11 @@ fn validate(d: &ModelData) -> Result<()> {
     // Re-division groups: one remainder each.
     let mut groups: BTreeMap<(String, String, String), (usize, f64)> = BTreeMap::new();
     for s in &d.segment {
-        let key = (s.deleva.get_ref().clone(), s.deleva_ends[0].get_ref().clone(), s.deleva_ends[1].get_ref().clone());
+        let key = (
+            s.deleva.get_ref().clone(),
+            s.deleva_ends[0].get_ref().clone(),
+            s.deleva_ends[1].get_ref().clone(),
+        );
         let g = groups.entry(key).or_insert((0, 0.0));
         match &s.part {
             None => g.0 += 1,
@@ -458,50 +512,106 @@ fn validate(d: &ModelData) -> Result<()> {
             return Err(src.error(&j.name, "name", "joint defined twice"));
         }
         let child = seg_names.get(j.child.get_ref().as_str()).ok_or_else(|| {
-            src.error(&j.child, "child", format!("no segment named {:?}", j.child.get_ref()))
+            src.error(
+                &j.child,
+                "child",
+                format!("no segment named {:?}", j.child.get_ref()),
+            )
         })?;
         if !seg_names.contains_key(j.parent.get_ref().as_str()) {
-            return Err(src.error(&j.parent, "parent", format!("no segment named {:?}", j.parent.get_ref())));
+            return Err(src.error(
+                &j.parent,
+                "parent",
+                format!("no segment named {:?}", j.parent.get_ref()),
+            ));
         }
         match &child.parent {
             Some(p) if p.get_ref() == j.parent.get_ref() => {}
             _ => {
-                return Err(src.error(&j.parent, "parent", format!("segment {:?} does not have {:?} as its parent", j.child.get_ref(), j.parent.get_ref())));
+                return Err(src.error(
+                    &j.parent,
+                    "parent",
+                    format!(
+                        "segment {:?} does not have {:?} as its parent",
+                        j.child.get_ref(),
+                        j.parent.get_ref()
+                    ),
+                ));
             }
         }
         if joint_of.insert(j.child.get_ref().as_str(), j).is_some() {
-            return Err(src.error(&j.child, "child", "a second joint to the same child segment"));
+            return Err(src.error(
+                &j.child,
+                "child",
+                "a second joint to the same child segment",
+            ));
         }
         mark(&j.centre, "centre")?;
-        for p in [&j.passive.flexion, &j.passive.adduction, &j.passive.rotation].into_iter().flatten() {
+        for p in [
+            &j.passive.flexion,
+            &j.passive.adduction,
+            &j.passive.rotation,
+        ]
+        .into_iter()
+        .flatten()
+        {
             if !d.passive_element.contains_key(p.element.get_ref()) {
-                return Err(src.error(&p.element, "element", format!("no [passive_element.{}] table", p.element.get_ref())));
+                return Err(src.error(
+                    &p.element,
+                    "element",
+                    format!("no [passive_element.{}] table", p.element.get_ref()),
+                ));
             }
             if !(p.sign.is_finite() && p.offset.is_finite() && p.sign != 0.0) {
-                return Err(src.error(&p.element, "sign", "sign must be non-zero and sign, offset finite"));
+                return Err(src.error(
+                    &p.element,
+                    "sign",
+                    "sign must be non-zero and sign, offset finite",
+                ));
             }
         }
     }
     for s in &d.segment {
         if s.parent.is_some() && !joint_of.contains_key(s.name.get_ref().as_str()) {
-            return Err(src.error(&s.name, "name", "this segment has a parent but no [[joint]] joins them"));
+            return Err(src.error(
+                &s.name,
+                "name",
+                "this segment has a parent but no [[joint]] joins them",
+            ));
         }
     }
     for (name, pe) in &d.passive_element {
-        if [pe.k1, pe.k2, pe.k3, pe.k4, pe.k5, pe.k6, pe.c].iter().any(|v| !v.is_finite()) {
-            return Err(src.plain(format!("[passive_element.{name}] has a non-finite coefficient")));
+        if [pe.k1, pe.k2, pe.k3, pe.k4, pe.k5, pe.k6, pe.c]
+            .iter()
+            .any(|v| !v.is_finite())
+        {
+            return Err(src.plain(format!(
+                "[passive_element.{name}] has a non-finite coefficient"
+            )));
         }
     }
     // Variants name existing segments.
     for v in &d.variant {
         for k in &v.keep {
             if !seg_names.contains_key(k.get_ref().as_str()) {
-                return Err(src.error(k, "keep", format!("variant {:?} keeps {:?}, which is not a segment", v.name.get_ref(), k.get_ref())));
+                return Err(src.error(
+                    k,
+                    "keep",
+                    format!(
+                        "variant {:?} keeps {:?}, which is not a segment",
+                        v.name.get_ref(),
+                        k.get_ref()
+                    ),
+                ));
             }
         }
         for old in v.rename.keys() {
             if !v.keep.iter().any(|k| k.get_ref() == old) {
-                return Err(src.error(&v.name, "rename", format!("renames {old:?}, which the variant does not keep")));
+                return Err(src.error(
+                    &v.name,
+                    "rename",
+                    format!("renames {old:?}, which the variant does not keep"),
+                ));
             }
         }
     }

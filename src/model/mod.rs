@@ -157,7 +157,8 @@ pub struct PassiveElement {
 pub fn passive_torque(p: &PassiveElement, theta: f64, theta_dot: f64) -> f64 {
     let phi = p.sign * theta + p.offset;
     let phi_dot = p.sign * theta_dot;
-    let n = p.k1 * (-p.k2 * (phi - p.k3)).exp() - p.k4 * (-p.k5 * (p.k6 - phi)).exp() - p.c * phi_dot; // Eq. 1
+    let n =
+        p.k1 * (-p.k2 * (phi - p.k3)).exp() - p.k4 * (-p.k5 * (p.k6 - phi)).exp() - p.c * phi_dot; // Eq. 1
     p.sign * n
 }
 
@@ -201,18 +202,31 @@ impl Model {
     /// its principal axis is closest to), length (m), and merged standard segments.
     pub fn show(&self) -> String {
         let mut rows: Vec<[String; 10]> = vec![[
-            "segment", "parent", "mass kg", "com x", "com y", "com z", "I1 kg·m²", "I2", "I3", "length m",
+            "segment",
+            "parent",
+            "mass kg",
+            "com x",
+            "com y",
+            "com z",
+            "I1 kg·m²",
+            "I2",
+            "I3",
+            "length m",
         ]
         .map(String::from)];
         for s in &self.segments {
-            let parent = s.parent.map_or("-".to_string(), |p| self.segments[p].name.clone());
+            let parent = s
+                .parent
+                .map_or("-".to_string(), |p| self.segments[p].name.clone());
             let eig = s.inertia.symmetric_eigen();
             let mut principal = [f64::NAN; 3];
             let mut order: Vec<usize> = (0..3).collect();
             order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
             for &k in &order {
                 let v = eig.eigenvectors.column(k);
-                let mut best = (0..3).filter(|&a| principal[a].is_nan()).collect::<Vec<_>>();
+                let mut best = (0..3)
+                    .filter(|&a| principal[a].is_nan())
+                    .collect::<Vec<_>>();
                 best.sort_by(|&a, &b| v[b].abs().total_cmp(&v[a].abs()));
                 if let Some(&a) = best.first() {
                     principal[a] = eig.eigenvalues[k];
