@@ -31,9 +31,10 @@ mod passive;
 mod plates;
 
 pub use newton_euler::{
-    inverse_dynamics, DynamicsFrame, ExternalWrench, JointLoad, Residual, SegmentMotion,
+    inverse_dynamics, momentum_rate, required_external_wrench, DynamicsFrame, ExternalWrench,
+    JointLoad, Residual, SegmentMotion,
 };
-pub use passive::{cardan_rate_matrix, cardan_rates};
+pub use passive::{cardan_rate_matrix, cardan_rate_matrix_dot, cardan_rates};
 pub use plates::{
     assign_plates_to_feet, foot_segments, plate_load, PlateLoad, DEFAULT_LOAD_THRESHOLD,
 };

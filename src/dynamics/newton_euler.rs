@@ -4,7 +4,7 @@ use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
 use super::passive::cardan_rates;
 use crate::kinematics::angles_from_rotation;
-use crate::model::{passive_torque, Model};
+use crate::model::{passive_torque, Model, Segment};
 use crate::{Error, Result};
 
 /// One segment's motion at one instant, lab frame.
@@ -307,7 +307,7 @@ pub fn inverse_dynamics(
 /// what its children and the external loads already apply (in `out`'s accumulators).
 /// Returns `(f, τ, point in lab)`.
 fn segment_balance(
-    seg: &crate::model::Segment,
+    seg: &Segment,
     m: &SegmentMotion,
     c: &Vector3<f64>,
     g: &Vector3<f64>,
@@ -315,18 +315,44 @@ fn segment_balance(
     out: &DynamicsFrame,
     i: usize,
 ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
-    let a_c = m.point_acc(&seg.com);
+    let (ma, dh) = momentum_rate(seg, m);
     // Eq. 2: f_i = Σ f_children + m·a_c − Σ f_E − m·g
-    let f = seg.mass * (a_c - g) - out.acc_force[i];
-    // Rate of change of angular momentum about the CoM, lab: T(I ω̇ + ω×Iω) in body terms
-    // equals I_lab α + ω × I_lab ω with I_lab = T I Tᵀ.
-    let t = &m.rotation;
-    let w_b = t.transpose() * m.omega;
-    let a_b = t.transpose() * m.alpha;
-    let dh = t * (seg.inertia * a_b + w_b.cross(&(seg.inertia * w_b)));
+    let f = ma - seg.mass * g - out.acc_force[i];
     let centre = m.point(at);
     // Eq. 3 (without the passive terms, which are split off afterwards):
     // τ_i = Σ children + dH − (r_j − r_c)×f − Σ_E[(r_E − r_c)×f_E + n_E]
     let tau = dh - (centre - c).cross(&f) - out.acc_moment[i];
     (f, tau, centre)
+}
+
+/// A segment's rate of change of linear momentum `m·a_c` (N) and of angular momentum about
+/// its centre of mass `T(I ω̇ + ω × I ω)` in body terms, i.e. `I_lab α + ω × I_lab ω`
+/// (N·m), both lab frame.
+pub fn momentum_rate(seg: &Segment, m: &SegmentMotion) -> (Vector3<f64>, Vector3<f64>) {
+    let a_c = m.point_acc(&seg.com);
+    let t = &m.rotation;
+    let w_b = t.transpose() * m.omega;
+    let a_b = t.transpose() * m.alpha;
+    let dh = t * (seg.inertia * a_b + w_b.cross(&(seg.inertia * w_b)));
+    (seg.mass * a_c, dh)
+}
+
+/// The external wrench the whole body needs for its motion: the total rate of change of
+/// momentum of all segments minus gravity, `F = Σ m_i (a_ci − g)` (N), and its moment about
+/// `about` (lab, m), `M = Σ [Ḣ_ci + (c_i − about) × m_i (a_ci − g)]` (N·m). Applied to the
+/// body (anywhere, as a force through `about` plus the couple `M`), it leaves a zero residual.
+pub fn required_external_wrench(
+    model: &Model,
+    motion: &[SegmentMotion],
+    about: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let mut f = Vector3::zeros();
+    let mut moment = Vector3::zeros();
+    for (seg, m) in model.segments.iter().zip(motion) {
+        let (ma, dh) = momentum_rate(seg, m);
+        let fi = ma - seg.mass * model.gravity;
+        f += fi;
+        moment += dh + (m.point(&seg.com) - about).cross(&fi);
+    }
+    (f, moment)
 }

@@ -20,6 +20,25 @@ pub fn cardan_rate_matrix(angles: &[f64; 3]) -> Matrix3<f64> {
     Matrix3::new(0.0, ca, sa * cb, 1.0, 0.0, -sb, 0.0, -sa, ca * cb)
 }
 
+/// The time derivative `Ė(θ, θ̇)` of [`cardan_rate_matrix`], so that the relative angular
+/// acceleration in the parent's frame is `Ė·θ̇ + E·θ̈` (exact, for synthetic motions).
+pub fn cardan_rate_matrix_dot(angles: &[f64; 3], rates: &[f64; 3]) -> Matrix3<f64> {
+    let (sa, ca) = angles[0].sin_cos();
+    let (sb, cb) = angles[1].sin_cos();
+    let (da, db) = (rates[0], rates[1]);
+    Matrix3::new(
+        0.0,
+        -sa * da,
+        ca * cb * da - sa * sb * db,
+        0.0,
+        0.0,
+        -cb * db,
+        0.0,
+        -ca * da,
+        -sa * cb * da - ca * sb * db,
+    )
+}
+
 /// Cardan-angle rates `θ̇ = E(θ)⁻¹·ω_rel`, rad/s, from the relative angular velocity
 /// `omega_rel` (child minus parent, in the parent's frame, rad/s). Closed-form inverse; in
 /// gimbal lock (|cos θa| < 1e-9) the rotation rate is set to 0 and the whole rate about the
@@ -66,5 +85,16 @@ mod tests {
         // And E maps the rates back onto ω exactly (to round-off).
         let back = cardan_rate_matrix(&th) * Vector3::from(rates);
         assert!((back - omega).norm() < 1e-12);
+    }
+
+    /// Ė against a central difference of E along θ(t) = θ0 + v·t (h = 1e-6 s); tolerance 1e-8.
+    #[test]
+    fn rate_matrix_derivative() {
+        let th = [0.4, -0.3, 0.9];
+        let v = [1.1, -0.7, 2.0];
+        let h = 1e-6;
+        let at = |t: f64| [th[0] + v[0] * t, th[1] + v[1] * t, th[2] + v[2] * t];
+        let fd = (cardan_rate_matrix(&at(h)) - cardan_rate_matrix(&at(-h))) / (2.0 * h);
+        assert!((fd - cardan_rate_matrix_dot(&th, &v)).norm() < 1e-8);
     }
 }

@@ -9,6 +9,7 @@
 
 pub mod analytic;
 mod noise;
+pub mod walking;
 
 use std::collections::BTreeMap;
 
@@ -16,6 +17,10 @@ use nalgebra::Vector3;
 
 pub use analytic::{analytic_marker, analytic_plate, PlateTruth, MARKER_NAMES, PLATE_IDS};
 pub use noise::Gaussian;
+pub use walking::{
+    merged_joints, variant_frame, walking, walking_motion_at, walking_recording, WalkOptions,
+    WalkingTruth,
+};
 
 use crate::recording::{MarkerTrack, PlateTrack, Recording};
 use crate::{Error, Result};

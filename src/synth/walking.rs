@@ -1,0 +1,670 @@
+//! Synthetic whole-body walking with dynamically consistent ground reactions (issue 3, item 7).
+//!
+//! The motion is closed-form: every joint angle is a short Fourier series of the gait phase
+//! `φ = 2π f t` (realistic ranges: hip flexion −15…+30°, knee 0…65°, ankle −20…+10°, arm
+//! swing, small trunk and neck motion), and the root (upper trunk) moves forward at the chosen
+//! speed with a small vertical bob, lateral sway and trunk rotation. Segment poses come from
+//! [`crate::kinematics::forward_kinematics`]; angular velocities and accelerations and origin
+//! accelerations by recursive propagation of the analytic joint-angle derivatives — exact to
+//! round-off, no numerical differentiation.
+//!
+//! The ground reaction is the total rate of change of momentum of all segments minus gravity
+//! (force) with its moment ([`crate::dynamics::required_external_wrench`]), split between two
+//! long force plates — one per foot lane, right (`FP_R`, y < 0) and left (`FP_L`, y > 0) — by a
+//! smooth gait-phase weight (1 in single support of that foot, shared in double support).
+//! Each plate's share is `w·F` with the moment `w·M_O` taken about its own origin, so the two
+//! sum exactly to the required wrench: a correct inverse dynamics leaves a residual of
+//! round-off only. (Both plates' centres of pressure are then the whole-body CoP; with the
+//! lateral sway it lies near the stance foot.)
+
+use std::f64::consts::{PI, TAU};
+
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+
+use super::{synth_metadata, SYNTH_T0_NS};
+use crate::dynamics::{
+    cardan_rate_matrix, cardan_rate_matrix_dot, required_external_wrench, ExternalWrench,
+    SegmentMotion,
+};
+use crate::kinematics::{forward_kinematics, rotation_from_angles};
+use crate::model::Model;
+use crate::recording::{PlateGeometry, PlateTrack, PoseTrack, Recording, Sex, Subject};
+use crate::{Error, Result};
+
+/// Options of the synthetic walk.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WalkOptions {
+    /// Duration, s.
+    pub duration: f64,
+    /// Pose (analysis) rate, Hz.
+    pub rate: f64,
+    /// Force-plate rate, Hz.
+    pub plate_rate: f64,
+    /// Forward speed of the root, m/s (default 1.3).
+    pub speed: f64,
+    /// Strides per second, Hz (default 0.9: a 1.44 m stride at 1.3 m/s).
+    pub stride_frequency: f64,
+    /// Joints (by name) held at the standing posture, e.g. those a variant merges
+    /// ([`merged_joints`]).
+    pub fixed_joints: Vec<String>,
+    /// The subject the model was built for (recorded as metadata; its mass is checked
+    /// against the model's).
+    pub subject: Subject,
+}
+
+impl Default for WalkOptions {
+    fn default() -> Self {
+        WalkOptions {
+            duration: 5.0,
+            rate: 100.0,
+            plate_rate: 1000.0,
+            speed: 1.3,
+            stride_frequency: 0.9,
+            fixed_joints: Vec::new(),
+            subject: Subject {
+                stature: 1.75,
+                mass: 75.0,
+                sex: Sex::Male,
+            },
+        }
+    }
+}
+
+/// The exact walk at the pose rate: per frame every segment's motion and the two plates'
+/// loads as external wrenches on the feet.
+#[derive(Debug, Clone)]
+pub struct WalkingTruth {
+    /// Frame times, s.
+    pub times: Vec<f64>,
+    /// Segments per frame (the model's).
+    pub n_segments: usize,
+    /// Frame-major `[frame * n_segments + segment]`.
+    pub motion: Vec<SegmentMotion>,
+    /// Frame-major, two per frame: `[right plate → foot_r, left plate → foot_l]`, each a force
+    /// through its plate's origin plus the moment about that origin.
+    pub external: Vec<ExternalWrench>,
+    /// The two plates `[FP_R, FP_L]`.
+    pub plate_geometry: Vec<PlateGeometry>,
+}
+
+impl WalkingTruth {
+    /// Number of frames.
+    pub fn n_frames(&self) -> usize {
+        self.times.len()
+    }
+    /// Segment motions and external wrenches of frame `i`.
+    pub fn frame(&self, i: usize) -> (&[SegmentMotion], &[ExternalWrench]) {
+        let n = self.n_segments;
+        (
+            &self.motion[i * n..(i + 1) * n],
+            &self.external[2 * i..2 * i + 2],
+        )
+    }
+}
+
+/// One angle as `mean + Σ amp·cos(k·φ + phase)`, rad.
+#[derive(Debug, Clone, Copy)]
+struct Series {
+    mean: f64,
+    terms: [(f64, f64, f64); 2], // (k, amp, phase)
+}
+
+impl Series {
+    const ZERO: Series = Series {
+        mean: 0.0,
+        terms: [(0.0, 0.0, 0.0); 2],
+    };
+    /// `mean + amp·cos(φ + phase)`, degrees in.
+    fn cos(mean_deg: f64, amp_deg: f64, phase: f64) -> Series {
+        Series {
+            mean: mean_deg.to_radians(),
+            terms: [(1.0, amp_deg.to_radians(), phase), (0.0, 0.0, 0.0)],
+        }
+    }
+    /// A curve over exactly `[0, peak]`: `peak·sin⁴(x/2) = peak·(3 − 4cos x + cos 2x)/8`
+    /// with `x = φ − phase_min`, 0 at `x = 0` and `peak` at `x = π`.
+    fn bump(peak_deg: f64, phase_min: f64) -> Series {
+        let p = peak_deg.to_radians();
+        Series {
+            mean: 3.0 * p / 8.0,
+            terms: [
+                (1.0, -p / 2.0, -phase_min),
+                (2.0, p / 8.0, -2.0 * phase_min),
+            ],
+        }
+    }
+    fn scaled(self, s: f64) -> Series {
+        Series {
+            mean: self.mean * s,
+            terms: self.terms.map(|(k, a, p)| (k, a * s, p)),
+        }
+    }
+    /// Value, first and second time derivative for phase `phi` and `dphi = dφ/dt`.
+    fn eval(&self, phi: f64, dphi: f64) -> (f64, f64, f64) {
+        let (mut v, mut d, mut dd) = (self.mean, 0.0, 0.0);
+        for &(k, a, p) in &self.terms {
+            let (s, c) = (k * phi + p).sin_cos();
+            let w = k * dphi;
+            v += a * c;
+            d -= a * w * s;
+            dd -= a * w * w * c;
+        }
+        (v, d, dd)
+    }
+}
+
+/// The joint-angle series `[flexion, adduction, rotation]` of a standard-model joint, in the
+/// model's sign conventions (see [`crate::kinematics`]: about y, positive is hip extension,
+/// knee flexion, ankle plantarflexion, shoulder and elbow extension, trunk extension, neck
+/// flexion; about x and z, mirrored between sides). Phase 0 is right heel strike.
+fn joint_series(name: &str) -> [Series; 3] {
+    let (base, side) = match name.rsplit_once('_') {
+        Some((b, "r")) => (b, 1.0),
+        Some((b, "l")) => (b, -1.0),
+        _ => (name, 0.0),
+    };
+    // The left side lags by half a stride.
+    let ph = if side < 0.0 { PI } else { 0.0 };
+    let s = if side == 0.0 { 1.0 } else { side };
+    let z = Series::ZERO;
+    match base {
+        // Hip flexion 7.5 ± 22.5° (−15…+30°), max at heel strike; model y = −flexion.
+        "hip" => [
+            Series::cos(7.5, 22.5, ph).scaled(-1.0),
+            Series::cos(2.0, 4.0, ph + 0.3).scaled(s),
+            Series::cos(0.0, 5.0, ph + 1.0).scaled(s),
+        ],
+        // Knee flexion 0…65°, peak in swing at 73 % of the stride.
+        "knee" => [
+            Series::bump(65.0, ph + TAU * 0.23),
+            z,
+            Series::cos(0.0, 3.0, ph).scaled(s),
+        ],
+        // Ankle dorsiflexion −5 ± 15° (−20…+10°); model y = plantarflexion.
+        "ankle" => [
+            Series::cos(-5.0, 15.0, ph - 1.2).scaled(-1.0),
+            Series::cos(0.0, 3.0, ph).scaled(s),
+            z,
+        ],
+        // Toes dorsiflex up to 20° at push-off.
+        "mtp" => [Series::bump(20.0, ph + TAU * 0.1).scaled(-1.0), z, z],
+        // Arm swing: shoulder flexion ±20° against the same-side hip; model y = extension.
+        "shoulder" => [
+            Series::cos(0.0, 20.0, ph + PI).scaled(-1.0),
+            Series::cos(-8.0, 2.0, ph).scaled(s),
+            z,
+        ],
+        // Elbow flexion 20…40°; model y = extension.
+        "elbow" => [Series::cos(30.0, 10.0, ph + PI + 0.5).scaled(-1.0), z, z],
+        "wrist" => [Series::cos(0.0, 5.0, ph), z, z],
+        // Trunk: small counter-rotation and side bend at stride frequency.
+        "thoracolumbar" => [
+            Series::cos(0.0, 2.0, 0.0),
+            Series::cos(0.0, 2.0, 1.0),
+            Series::cos(0.0, 4.0, 0.5),
+        ],
+        "lumbar" => [
+            Series::cos(1.0, 1.5, 2.0),
+            Series::cos(0.0, 2.0, 0.0),
+            Series::cos(0.0, 5.0, 0.3),
+        ],
+        "neck_lower" | "neck_upper" => [
+            Series::cos(0.0, 2.0, 0.7),
+            Series::cos(0.0, 1.0, 0.2),
+            Series::cos(0.0, 2.0, 1.5),
+        ],
+        _ => [z, z, z],
+    }
+}
+
+/// Root (upper trunk) motion: rotation angles applied in the lab before the standing
+/// orientation, and the translation from the standing position.
+struct RootSeries {
+    angles: [Series; 3],
+    x: Series,
+    y: Series,
+    z: Series,
+}
+
+fn root_series() -> RootSeries {
+    RootSeries {
+        // Slight forward lean oscillating twice a stride, roll and yaw once.
+        angles: [
+            Series {
+                mean: 3f64.to_radians(),
+                terms: [(2.0, 1f64.to_radians(), 0.4), (0.0, 0.0, 0.0)],
+            },
+            Series::cos(0.0, 2.0, 0.9),
+            Series::cos(0.0, 4.0, 0.2),
+        ],
+        // Forward surge ±1 cm and vertical bob ±2 cm twice a stride; lateral sway ±2 cm
+        // towards the stance foot (right, −y, in the first half of the stride).
+        x: Series {
+            mean: 0.0,
+            terms: [(2.0, 0.01, 0.0), (0.0, 0.0, 0.0)],
+        },
+        y: Series {
+            mean: 0.0,
+            terms: [(1.0, 0.02, PI / 2.0), (0.0, 0.0, 0.0)],
+        },
+        z: Series {
+            mean: -0.01,
+            terms: [(2.0, 0.01, 0.0), (0.0, 0.0, 0.0)],
+        },
+    }
+}
+
+/// Which joints a variant merges away: the names of `whole`'s joints that `variant` lacks.
+/// Holding them at rest ([`WalkOptions::fixed_joints`]) makes a walk the variant can follow.
+pub fn merged_joints(variant: &Model, whole: &Model) -> Vec<String> {
+    whole
+        .joints
+        .iter()
+        .filter(|j| variant.joint_index(&j.name).is_none())
+        .map(|j| j.name.clone())
+        .collect()
+}
+
+/// Map one frame of a walk of the whole-body model onto a variant built from the same data:
+/// each variant segment moves as the standard segment it is named after (its frame is that
+/// segment's), and each external wrench goes to the variant segment the standard one merged
+/// into. Valid when the merged joints were held fixed ([`merged_joints`]).
+pub fn variant_frame(
+    variant: &Model,
+    whole: &Model,
+    motion: &[SegmentMotion],
+    external: &[ExternalWrench],
+    out_motion: &mut Vec<SegmentMotion>,
+    out_external: &mut Vec<ExternalWrench>,
+) -> Result<()> {
+    out_motion.clear();
+    out_external.clear();
+    for seg in &variant.segments {
+        let own = seg.merged.first().unwrap_or(&seg.name);
+        let i = whole.segment_index(own).ok_or_else(|| {
+            Error::Dynamics(format!(
+                "variant segment {:?} stands for {own:?}, which is not in model {:?}",
+                seg.name, whole.variant
+            ))
+        })?;
+        out_motion.push(*motion.get(i).ok_or_else(|| {
+            Error::Dynamics(format!("no motion for segment {own:?} (index {i})"))
+        })?);
+    }
+    for w in external {
+        let name = &whole
+            .segments
+            .get(w.segment)
+            .ok_or_else(|| Error::Dynamics(format!("no segment index {}", w.segment)))?
+            .name;
+        let s = variant
+            .segments
+            .iter()
+            .position(|s| s.merged.iter().any(|m| m == name))
+            .ok_or_else(|| {
+                Error::Dynamics(format!(
+                    "variant {:?} has no segment holding {name:?}",
+                    variant.variant
+                ))
+            })?;
+        out_external.push(ExternalWrench { segment: s, ..*w });
+    }
+    Ok(())
+}
+
+/// The walk's precomputed pieces for one model.
+struct Gait {
+    series: Vec<[Series; 3]>,
+    root: RootSeries,
+    omega: f64,
+    speed: f64,
+    feet: [usize; 2],
+    plates: Vec<PlateGeometry>,
+}
+
+impl Gait {
+    fn new(model: &Model, opts: &WalkOptions) -> Result<Gait> {
+        check(opts)?;
+        for name in &opts.fixed_joints {
+            if model.joint_index(name).is_none() {
+                return Err(Error::BadOption(format!(
+                    "walk: fixed joint {name:?} is not a joint of model {:?}",
+                    model.variant
+                )));
+            }
+        }
+        let series = model
+            .joints
+            .iter()
+            .map(|j| {
+                if opts.fixed_joints.contains(&j.name) {
+                    [Series::ZERO; 3]
+                } else {
+                    joint_series(&j.name)
+                }
+            })
+            .collect();
+        let foot = |name: &str| {
+            model.segment_index(name).ok_or_else(|| {
+                Error::BadOption(format!(
+                    "walk: model {:?} has no segment {name:?}; the walk needs the standard \
+                     model's segments (build the whole-body variant)",
+                    model.variant
+                ))
+            })
+        };
+        let feet = [foot("foot_r")?, foot("foot_l")?];
+        let m = model.total_mass();
+        if (m - opts.subject.mass).abs() > 1e-6 * opts.subject.mass {
+            return Err(Error::BadOption(format!(
+                "walk: the model's mass {m} kg is not the subject's {} kg; build the model for \
+                 the subject",
+                opts.subject.mass
+            )));
+        }
+        let x0 = model.standing_root.translation.vector.x;
+        Ok(Gait {
+            series,
+            root: root_series(),
+            omega: TAU * opts.stride_frequency,
+            speed: opts.speed,
+            feet,
+            plates: lane_plates(x0 - 1.0, x0 + opts.speed * opts.duration + 1.0),
+        })
+    }
+
+    /// Fill `motion` with every segment's exact motion at time `t`.
+    fn state_at(
+        &self,
+        model: &Model,
+        t: f64,
+        rotations: &mut [UnitQuaternion<f64>],
+        motion: &mut [SegmentMotion],
+    ) {
+        let phi = self.omega * t;
+        let dphi = self.omega;
+        // Root pose and motion.
+        let r = &self.root;
+        let mut th = [0.0; 3];
+        let mut thd = [0.0; 3];
+        let mut thdd = [0.0; 3];
+        for k in 0..3 {
+            (th[k], thd[k], thdd[k]) = r.angles[k].eval(phi, dphi);
+        }
+        let (x, _, xdd) = r.x.eval(phi, dphi);
+        let (y, _, ydd) = r.y.eval(phi, dphi);
+        let (z, _, zdd) = r.z.eval(phi, dphi);
+        let std = &model.standing_root;
+        let root_pose = Isometry3::from_parts(
+            Translation3::from(std.translation.vector + Vector3::new(self.speed * t + x, y, z)),
+            rotation_from_angles(th) * std.rotation,
+        );
+        let (w_root, a_root) = angular(&th, &thd, &thdd);
+        // Joint rotations, then poses by forward kinematics.
+        for (j, s) in self.series.iter().enumerate() {
+            let mut a = [0.0; 3];
+            for k in 0..3 {
+                a[k] = s[k].eval(phi, dphi).0;
+            }
+            rotations[j] = rotation_from_angles(a);
+        }
+        let poses = forward_kinematics(model, &root_pose, rotations);
+        for (i, p) in poses.iter().enumerate() {
+            motion[i].rotation = p.rotation.to_rotation_matrix().into_inner();
+            motion[i].origin = p.translation.vector;
+        }
+        motion[0].omega = w_root;
+        motion[0].alpha = a_root;
+        motion[0].origin_acc = Vector3::new(xdd, ydd, zdd);
+        // Propagate ω, α and the origin acceleration from parents to children.
+        for i in 1..model.segments.len() {
+            let Some(j) = model.segments[i].joint else {
+                continue;
+            };
+            let joint = &model.joints[j];
+            let p = joint.parent;
+            let s = &self.series[j];
+            let (mut a, mut ad, mut add) = ([0.0; 3], [0.0; 3], [0.0; 3]);
+            for k in 0..3 {
+                (a[k], ad[k], add[k]) = s[k].eval(phi, dphi);
+            }
+            let (w_rel, a_rel) = angular(&a, &ad, &add);
+            let (mp, tp) = (motion[p], motion[p].rotation);
+            let w_rel_lab = tp * w_rel;
+            let omega = mp.omega + w_rel_lab;
+            let alpha = mp.alpha + mp.omega.cross(&w_rel_lab) + tp * a_rel;
+            let to_joint = tp * joint.in_parent;
+            let a_joint = mp.origin_acc
+                + mp.alpha.cross(&to_joint)
+                + mp.omega.cross(&mp.omega.cross(&to_joint));
+            let to_origin = -(motion[i].rotation * joint.in_child);
+            motion[i].omega = omega;
+            motion[i].alpha = alpha;
+            motion[i].origin_acc =
+                a_joint + alpha.cross(&to_origin) + omega.cross(&omega.cross(&to_origin));
+        }
+    }
+
+    /// The right foot's share of the ground reaction at gait phase `phi`: 1 in its single
+    /// support, 0 in its swing, smooth in between.
+    fn right_share(&self, phi: f64) -> f64 {
+        let u = (phi / TAU).rem_euclid(1.0);
+        let (sr, sl) = (contact(u), contact((u - 0.5).rem_euclid(1.0)));
+        sr / (sr + sl)
+    }
+
+    /// The two plates' wrenches (lab: force, moment about the plate origin) for a motion.
+    fn plate_wrenches(
+        &self,
+        model: &Model,
+        t: f64,
+        motion: &[SegmentMotion],
+    ) -> [(Vector3<f64>, Vector3<f64>); 2] {
+        let w = self.right_share(self.omega * t);
+        let shares = [w, 1.0 - w];
+        let mut out = [(Vector3::zeros(), Vector3::zeros()); 2];
+        for (k, plate) in self.plates.iter().enumerate() {
+            let (f, m) = required_external_wrench(model, motion, &plate.origin);
+            out[k] = (shares[k] * f, shares[k] * m);
+        }
+        out
+    }
+}
+
+/// Stance indicator of one foot at stride fraction `u` (0 = its heel strike): rises over
+/// [−0.05, 0.05], falls over [0.55, 0.65] (C² smoothstep), so double support is ~10 % twice
+/// a stride and the two feet's indicators never vanish together.
+fn contact(u: f64) -> f64 {
+    let ramp = |x: f64| {
+        let x = x.clamp(0.0, 1.0);
+        x * x * x * (10.0 - 15.0 * x + 6.0 * x * x)
+    };
+    let u = if u > 0.9 { u - 1.0 } else { u };
+    ramp((u + 0.05) / 0.1) * (1.0 - ramp((u - 0.55) / 0.1))
+}
+
+/// `(E θ̇, Ė θ̇ + E θ̈)`: relative angular velocity and acceleration in the parent's frame.
+fn angular(th: &[f64; 3], thd: &[f64; 3], thdd: &[f64; 3]) -> (Vector3<f64>, Vector3<f64>) {
+    let e = cardan_rate_matrix(th);
+    let ed = cardan_rate_matrix_dot(th, thd);
+    let (v, a) = (Vector3::from(*thd), Vector3::from(*thdd));
+    (e * v, ed * v + e * a)
+}
+
+/// Two long plates, one per lane: right `FP_R` over y ∈ [−0.5, 0], left `FP_L` over
+/// y ∈ [0, 0.5], x ∈ [x0, x1], top surface z = 0, origin 40 mm below the surface centre,
+/// C3D-like frames (z down, turned 180° about x).
+fn lane_plates(x0: f64, x1: f64) -> Vec<PlateGeometry> {
+    let rot = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI);
+    [("FP_R", -0.5, 0.0), ("FP_L", 0.0, 0.5)]
+        .iter()
+        .map(|&(id, y0, y1)| {
+            let c = Vector3::new((x0 + x1) / 2.0, (y0 + y1) / 2.0, 0.0);
+            PlateGeometry {
+                plate: id.into(),
+                origin: c - Vector3::new(0.0, 0.0, 0.04),
+                rotation: rot,
+                corners: [
+                    Vector3::new(x1, y1, 0.0),
+                    Vector3::new(x0, y1, 0.0),
+                    Vector3::new(x0, y0, 0.0),
+                    Vector3::new(x1, y0, 0.0),
+                ],
+            }
+        })
+        .collect()
+}
+
+fn check(opts: &WalkOptions) -> Result<()> {
+    let pos = |name: &str, v: f64, max: f64| {
+        if v.is_finite() && v > 0.0 && v <= max {
+            Ok(())
+        } else {
+            Err(Error::BadOption(format!(
+                "walk: {name} must be a positive number up to {max}, not {v}"
+            )))
+        }
+    };
+    pos("duration (s)", opts.duration, 3600.0)?;
+    pos("rate (Hz)", opts.rate, 10_000.0)?;
+    pos("plate rate (Hz)", opts.plate_rate, 10_000.0)?;
+    pos("stride frequency (Hz)", opts.stride_frequency, 5.0)?;
+    if !(opts.speed.is_finite() && opts.speed.abs() <= 10.0) {
+        return Err(Error::BadOption(format!(
+            "walk: speed must be a number of m/s within ±10, not {}",
+            opts.speed
+        )));
+    }
+    if opts.duration * opts.rate.max(opts.plate_rate) > 5e7 {
+        return Err(Error::BadOption(
+            "walk: more than 5e7 samples; shorten the walk or lower the rates".into(),
+        ));
+    }
+    Ok(())
+}
+
+fn samples(duration: f64, rate: f64) -> usize {
+    (duration * rate + 1e-9).floor() as usize + 1
+}
+
+/// The exact walk of `model` (the whole-body model, or any model with the standard segment
+/// and joint names and `foot_r`/`foot_l`) at `opts.rate`.
+pub fn walking(model: &Model, opts: &WalkOptions) -> Result<WalkingTruth> {
+    let gait = Gait::new(model, opts)?;
+    let n = model.segments.len();
+    let frames = samples(opts.duration, opts.rate);
+    let times: Vec<f64> = (0..frames).map(|i| i as f64 / opts.rate).collect();
+    let rest = SegmentMotion::at_rest(Matrix3::identity(), Vector3::zeros());
+    let mut motion = vec![rest; n * frames];
+    let mut external = Vec::with_capacity(2 * frames);
+    let mut rotations = vec![UnitQuaternion::identity(); model.joints.len()];
+    for (f, &t) in times.iter().enumerate() {
+        let m = &mut motion[f * n..(f + 1) * n];
+        gait.state_at(model, t, &mut rotations, m);
+        let wrenches = gait.plate_wrenches(model, t, m);
+        for (k, (force, moment)) in wrenches.into_iter().enumerate() {
+            external.push(ExternalWrench {
+                segment: gait.feet[k],
+                point: gait.plates[k].origin,
+                force,
+                moment,
+            });
+        }
+    }
+    Ok(WalkingTruth {
+        times,
+        n_segments: n,
+        motion,
+        external,
+        plate_geometry: gait.plates,
+    })
+}
+
+/// Every segment's exact motion at one instant `t` (s) of the walk (allocates; for checks
+/// at arbitrary times, e.g. against finite differences).
+pub fn walking_motion_at(model: &Model, opts: &WalkOptions, t: f64) -> Result<Vec<SegmentMotion>> {
+    let gait = Gait::new(model, opts)?;
+    let rest = SegmentMotion::at_rest(Matrix3::identity(), Vector3::zeros());
+    let mut motion = vec![rest; model.segments.len()];
+    let mut q = vec![UnitQuaternion::identity(); model.joints.len()];
+    gait.state_at(model, t, &mut q, &mut motion);
+    Ok(motion)
+}
+
+/// The walk as a recording: segment poses at `opts.rate` (`/segments/poses`), the two lane
+/// plates at `opts.plate_rate` (plate frame, moment about the plate origin), their geometry,
+/// the subject, no markers. The same instants of [`walking`] carry the exact motion.
+pub fn walking_recording(model: &Model, opts: &WalkOptions) -> Result<Recording> {
+    let truth = walking(model, opts)?;
+    let gait = Gait::new(model, opts)?;
+    let n = model.segments.len();
+    let mut origins = Vec::with_capacity(truth.motion.len());
+    let mut rotations = Vec::with_capacity(truth.motion.len());
+    for m in &truth.motion {
+        origins.push(m.origin);
+        rotations.push(UnitQuaternion::from_rotation_matrix(
+            &Rotation3::from_matrix_unchecked(m.rotation),
+        ));
+    }
+    let poses = PoseTrack {
+        topic: "/segments/poses".into(),
+        segments: model.segments.iter().map(|s| s.name.clone()).collect(),
+        times: truth.times.clone(),
+        origins,
+        rotations,
+    };
+    let np = samples(opts.duration, opts.plate_rate);
+    let plate_times: Vec<f64> = (0..np).map(|i| i as f64 / opts.plate_rate).collect();
+    let rest = SegmentMotion::at_rest(Matrix3::identity(), Vector3::zeros());
+    let mut motion = vec![rest; n];
+    let mut q = vec![UnitQuaternion::identity(); model.joints.len()];
+    let mut tracks: Vec<PlateTrack> = gait
+        .plates
+        .iter()
+        .map(|p| PlateTrack {
+            topic: format!("/plates/{}", p.plate),
+            plate: p.plate.clone(),
+            times: plate_times.clone(),
+            force: Vec::with_capacity(np),
+            moment: Vec::with_capacity(np),
+        })
+        .collect();
+    for &t in &plate_times {
+        gait.state_at(model, t, &mut q, &mut motion);
+        let w = gait.plate_wrenches(model, t, &motion);
+        for (k, track) in tracks.iter_mut().enumerate() {
+            let inv = gait.plates[k].rotation.inverse();
+            track.force.push(inv * w[k].0);
+            track.moment.push(inv * w[k].1);
+        }
+    }
+    let synth = super::SynthOptions {
+        duration: opts.duration,
+        rate: opts.rate,
+        seed: 0,
+        noise: 0.0,
+        gaps: false,
+        plate_rate: opts.plate_rate,
+    };
+    let mut metadata = synth_metadata("walking", &synth);
+    if let Some(rec) = metadata.get_mut("bodyload.synth") {
+        rec.insert("speed_m_s".into(), opts.speed.to_string());
+        rec.insert(
+            "stride_frequency_hz".into(),
+            opts.stride_frequency.to_string(),
+        );
+        rec.insert("model_variant".into(), model.variant.clone());
+        rec.insert("fixed_joints".into(), opts.fixed_joints.join(","));
+    }
+    Ok(Recording {
+        source: "bodyload synth (walking)".into(),
+        t0_ns: SYNTH_T0_NS,
+        markers: None,
+        plates: tracks,
+        plate_geometry: gait.plates,
+        subject: Some(opts.subject),
+        poses: Some(poses),
+        metadata,
+        warnings: Vec::new(),
+    })
+}
