@@ -99,6 +99,9 @@ impl FromStr for Variant {
     }
 }
 
+/// Landmark name → lab position in the standing posture, m.
+type Landmarks = HashMap<String, Vector3<f64>>;
+
 /// One segment of the standard (unmerged) model at the standing posture, in the lab frame.
 #[derive(Debug, Clone)]
 struct StdSegment {
@@ -156,10 +159,7 @@ fn check_subject(subject: &Subject) -> Result<()> {
 
 /// The standard model's segments at the standing posture (before any merging), in file
 /// order, with the landmarks' lab positions.
-fn standard_segments(
-    data: &ModelData,
-    subject: &Subject,
-) -> Result<(Vec<StdSegment>, HashMap<String, Vector3<f64>>)> {
+fn standard_segments(data: &ModelData, subject: &Subject) -> Result<(Vec<StdSegment>, Landmarks)> {
     let src = &data.source;
     let h = subject.stature;
     // de Leva rows of the subject's sex; their length scaled by stature / reference stature.
