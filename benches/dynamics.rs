@@ -134,6 +134,20 @@ fn bench(c: &mut Criterion) {
             black_box(&out.residual);
         })
     });
+    let mut fast = DynamicsFrame::new(&model).expect("workspace");
+    fast.all_angles = false;
+    let mut f = 0;
+    group.bench_function(
+        "library, angles only where passive elements need them",
+        |b| {
+            b.iter(|| {
+                let (m, e) = truth.frame(f);
+                f = (f + 1) % frames;
+                inverse_dynamics(&model, black_box(m), black_box(e), &mut fast).expect("id");
+                black_box(&fast.residual);
+            })
+        },
+    );
     let mut f = 0;
     group.bench_function("baseline (allocating, DMatrix)", |b| {
         b.iter(|| {

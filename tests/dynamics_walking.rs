@@ -290,3 +290,34 @@ fn standing_torques_equal_gravity_moments() {
     assert!(nonzero > 5, "the posture should load several joints");
     let _ = Matrix3::<f64>::identity();
 }
+
+/// `all_angles = false` skips the joint angles only where no passive element needs them:
+/// torques, forces, passive and muscular torques are bit-identical, the angles of joints
+/// with passive elements too, and the others are NaN (not silently 0).
+#[test]
+fn skipping_angles_changes_nothing_else() {
+    let m = model("whole-body");
+    let truth = walking(&m, &opts(0.3)).unwrap();
+    let mut full = DynamicsFrame::new(&m).unwrap();
+    let mut fast = DynamicsFrame::new(&m).unwrap();
+    fast.all_angles = false;
+    for f in 0..truth.n_frames() {
+        let (motion, ext) = truth.frame(f);
+        inverse_dynamics(&m, motion, ext, &mut full).unwrap();
+        inverse_dynamics(&m, motion, ext, &mut fast).unwrap();
+        for (j, joint) in m.joints.iter().enumerate() {
+            let (a, b) = (&full.joints[j], &fast.joints[j]);
+            assert_eq!(a.torque, b.torque);
+            assert_eq!(a.force, b.force);
+            assert_eq!(a.muscular, b.muscular);
+            if joint.passive.iter().any(Option::is_some) {
+                assert_eq!(a.angles, b.angles);
+            } else {
+                assert!(
+                    b.angles.iter().all(|x| x.is_nan()) && a.angles.iter().all(|x| x.is_finite())
+                );
+            }
+        }
+        assert_eq!(full.residual, fast.residual);
+    }
+}

@@ -2,7 +2,7 @@
 
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
-use super::passive::cardan_rates;
+use super::passive::cardan_rates_from_matrix;
 use crate::kinematics::angles_from_rotation;
 use crate::model::{passive_torque, Model, Segment};
 use crate::{Error, Result};
@@ -107,6 +107,12 @@ pub struct DynamicsFrame {
     pub residual: Residual,
     /// Per segment, its centre of mass, lab, m.
     pub com: Vec<Vector3<f64>>,
+    /// Compute joint angles and rates at every joint (default). When false, only at joints
+    /// with a passive element (Eq. 1 needs them); elsewhere `angles` and `rates` are NaN —
+    /// for callers that have the angles from kinematics already and want the speed.
+    pub all_angles: bool,
+    /// Per segment, `T·com`: the CoM's offset from the frame origin, lab, m.
+    com_off: Vec<Vector3<f64>>,
     /// Force on each segment from its children and the external loads, lab, N.
     acc_force: Vec<Vector3<f64>>,
     /// Their moment about the segment's centre of mass, lab, N·m.
@@ -158,6 +164,8 @@ impl DynamicsFrame {
             joints: vec![JointLoad::default(); model.joints.len()],
             residual: Residual::default(),
             com: vec![Vector3::zeros(); n],
+            all_angles: true,
+            com_off: vec![Vector3::zeros(); n],
             acc_force: vec![Vector3::zeros(); n],
             acc_moment: vec![Vector3::zeros(); n],
             rest_t: model
@@ -199,7 +207,9 @@ pub fn inverse_dynamics(
     let mut mass = 0.0;
     let mut mass_com = Vector3::zeros();
     for (i, seg) in model.segments.iter().enumerate() {
-        let c = motion[i].point(&seg.com);
+        let r = motion[i].rotation * seg.com;
+        let c = motion[i].origin + r;
+        out.com_off[i] = r;
         out.com[i] = c;
         out.acc_force[i] = Vector3::zeros();
         out.acc_moment[i] = Vector3::zeros();
@@ -243,18 +253,22 @@ pub fn inverse_dynamics(
         // resolve on the parent's axes as the joint angles are measured there.
         let mp = &motion[p];
         let tp = &mp.rotation;
-        let local = tp.transpose() * tau;
+        let local = tp.tr_mul(&tau);
         let torque_axes = [local.y, local.x, local.z];
-        // Rotation from rest in the parent's frame, q = Tpᵀ·Tc·restᵀ (crate::kinematics).
-        let r_rel = tp.transpose() * m.rotation * out.rest_t[j];
-        let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r_rel));
-        let angles = angles_from_rotation(&q);
-        let omega_rel = tp.transpose() * (m.omega - mp.omega);
-        let rates = cardan_rates(&angles, &omega_rel);
+        let has_passive = joint.passive.iter().any(Option::is_some);
+        let (mut angles, mut rates) = ([f64::NAN; 3], [f64::NAN; 3]);
         let mut passive = [0.0; 3];
-        for k in 0..3 {
-            if let Some(el) = &joint.passive[k] {
-                passive[k] = passive_torque(el, angles[k], rates[k]);
+        if has_passive || out.all_angles {
+            // Rotation from rest in the parent's frame, q = Tpᵀ·Tc·restᵀ (crate::kinematics).
+            let r_rel = tp.tr_mul(&m.rotation) * out.rest_t[j];
+            let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r_rel));
+            angles = angles_from_rotation(&q);
+            let omega_rel = tp.tr_mul(&(m.omega - mp.omega));
+            rates = cardan_rates_from_matrix(&r_rel, &angles, &omega_rel);
+            for k in 0..3 {
+                if let Some(el) = &joint.passive[k] {
+                    passive[k] = passive_torque(el, angles[k], rates[k]);
+                }
             }
         }
         // Axis order [flexion=y, adduction=x, rotation=z] → parent-frame (x, y, z).
@@ -315,7 +329,7 @@ fn segment_balance(
     out: &DynamicsFrame,
     i: usize,
 ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
-    let (ma, dh) = momentum_rate(seg, m);
+    let (ma, dh) = momentum_rate_with(seg, m, &out.com_off[i]);
     // Eq. 2: f_i = Σ f_children + m·a_c − Σ f_E − m·g
     let f = ma - seg.mass * g - out.acc_force[i];
     let centre = m.point(at);
@@ -329,10 +343,20 @@ fn segment_balance(
 /// its centre of mass `T(I ω̇ + ω × I ω)` in body terms, i.e. `I_lab α + ω × I_lab ω`
 /// (N·m), both lab frame.
 pub fn momentum_rate(seg: &Segment, m: &SegmentMotion) -> (Vector3<f64>, Vector3<f64>) {
-    let a_c = m.point_acc(&seg.com);
+    momentum_rate_with(seg, m, &(m.rotation * seg.com))
+}
+
+/// [`momentum_rate`] with the CoM offset `r = T·com` (lab) already known.
+#[inline]
+fn momentum_rate_with(
+    seg: &Segment,
+    m: &SegmentMotion,
+    r: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let a_c = m.origin_acc + m.alpha.cross(r) + m.omega.cross(&m.omega.cross(r));
     let t = &m.rotation;
-    let w_b = t.transpose() * m.omega;
-    let a_b = t.transpose() * m.alpha;
+    let w_b = t.tr_mul(&m.omega);
+    let a_b = t.tr_mul(&m.alpha);
     let dh = t * (seg.inertia * a_b + w_b.cross(&(seg.inertia * w_b)));
     (seg.mass * a_c, dh)
 }

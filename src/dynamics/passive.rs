@@ -46,6 +46,25 @@ pub fn cardan_rate_matrix_dot(angles: &[f64; 3], rates: &[f64; 3]) -> Matrix3<f6
 pub fn cardan_rates(angles: &[f64; 3], omega_rel: &Vector3<f64>) -> [f64; 3] {
     let (sa, ca) = angles[0].sin_cos();
     let (sb, cb) = angles[1].sin_cos();
+    rates_sc(sa, ca, sb, cb, omega_rel)
+}
+
+/// [`cardan_rates`] with the sines and cosines taken from the rotation matrix
+/// `R = Ry·Rx·Rz` itself (`sin θa = −R₁₂`, `cos θa·(sin θf, cos θf) = (R₀₂, R₂₂)`), which
+/// saves the trigonometric calls per joint; falls back to the angles in gimbal lock.
+pub(crate) fn cardan_rates_from_matrix(
+    r: &Matrix3<f64>,
+    angles: &[f64; 3],
+    omega_rel: &Vector3<f64>,
+) -> [f64; 3] {
+    let cb = (r[(1, 0)] * r[(1, 0)] + r[(1, 1)] * r[(1, 1)]).sqrt();
+    if cb < GIMBAL_EPS {
+        return cardan_rates(angles, omega_rel);
+    }
+    rates_sc(r[(0, 2)] / cb, r[(2, 2)] / cb, -r[(1, 2)], cb, omega_rel)
+}
+
+fn rates_sc(sa: f64, ca: f64, sb: f64, cb: f64, omega_rel: &Vector3<f64>) -> [f64; 3] {
     let adduction = ca * omega_rel.x - sa * omega_rel.z;
     let cb_rot = sa * omega_rel.x + ca * omega_rel.z;
     let rotation = if cb.abs() < GIMBAL_EPS {
@@ -96,5 +115,16 @@ mod tests {
         let at = |t: f64| [th[0] + v[0] * t, th[1] + v[1] * t, th[2] + v[2] * t];
         let fd = (cardan_rate_matrix(&at(h)) - cardan_rate_matrix(&at(-h))) / (2.0 * h);
         assert!((fd - cardan_rate_matrix_dot(&th, &v)).norm() < 1e-8);
+    }
+
+    /// The matrix-based rates equal the angle-based ones (same formula, sines and cosines
+    /// read from R); tolerance 1e-12 rad/s.
+    #[test]
+    fn rates_from_matrix_agree() {
+        let th = [0.4, -1.3, 2.9];
+        let w = Vector3::new(0.3, -2.0, 1.1);
+        let a = cardan_rates(&th, &w);
+        let b = cardan_rates_from_matrix(&cardan(th), &th, &w);
+        assert!((0..3).all(|k| (a[k] - b[k]).abs() < 1e-12), "{a:?} {b:?}");
     }
 }
