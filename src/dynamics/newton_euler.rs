@@ -272,7 +272,11 @@ pub fn inverse_dynamics(
             }
         }
         // Axis order [flexion=y, adduction=x, rotation=z] → parent-frame (x, y, z).
-        let passive_lab = tp * Vector3::new(passive[1], passive[0], passive[2]);
+        let passive_lab = if has_passive {
+            tp * Vector3::new(passive[1], passive[0], passive[2])
+        } else {
+            Vector3::zeros()
+        };
         let muscular = [
             torque_axes[0] - passive[0],
             torque_axes[1] - passive[1],
@@ -320,6 +324,7 @@ pub fn inverse_dynamics(
 /// given in the segment frame) that the parent must apply for the segment's motion, given
 /// what its children and the external loads already apply (in `out`'s accumulators).
 /// Returns `(f, τ, point in lab)`.
+#[inline(always)]
 fn segment_balance(
     seg: &Segment,
     m: &SegmentMotion,
@@ -347,7 +352,7 @@ pub fn momentum_rate(seg: &Segment, m: &SegmentMotion) -> (Vector3<f64>, Vector3
 }
 
 /// [`momentum_rate`] with the CoM offset `r = T·com` (lab) already known.
-#[inline]
+#[inline(always)]
 fn momentum_rate_with(
     seg: &Segment,
     m: &SegmentMotion,
