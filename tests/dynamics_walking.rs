@@ -41,6 +41,14 @@ fn walking_residual_is_round_off() {
     for f in 0..truth.n_frames() {
         let (motion, ext) = truth.frame(f);
         inverse_dynamics(&m, motion, ext, &mut out).unwrap();
+        // f64::max would skip a NaN: check finiteness explicitly.
+        assert!(out
+            .residual
+            .force
+            .iter()
+            .chain(out.residual.moment.iter())
+            .all(|x| x.is_finite()));
+        assert!(ext.iter().all(|e| e.force.iter().all(|x| x.is_finite())));
         worst_f = worst_f.max(out.residual.force.norm() / bw);
         worst_m = worst_m.max(out.residual.moment.norm() / (bw * o.subject.stature));
     }
