@@ -9,7 +9,7 @@ use bodyload::model::{
 use bodyload::synth::{
     merged_joints, variant_frame, walking, walking_motion_at, walking_recording, WalkOptions,
 };
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
 
 fn model(variant: &str) -> Model {
     let data = parse_model(STANDARD_MODEL, STANDARD_MODEL_ORIGIN).unwrap();
@@ -296,7 +296,6 @@ fn standing_torques_equal_gravity_moments() {
         nonzero += (tau.norm() > 0.1) as usize;
     }
     assert!(nonzero > 5, "the posture should load several joints");
-    let _ = Matrix3::<f64>::identity();
 }
 
 /// `all_angles = false` skips the joint angles only where no passive element needs them:

@@ -28,7 +28,7 @@ use crate::dynamics::{
 };
 use crate::kinematics::{forward_kinematics, rotation_from_angles};
 use crate::model::Model;
-use crate::recording::{PlateGeometry, PlateTrack, PoseTrack, Recording, Sex, Subject};
+use crate::recording::{PlateGeometry, PlateTrack, PoseTrack, Recording, Subject};
 use crate::{Error, Result};
 
 /// Options of the synthetic walk.
@@ -61,11 +61,7 @@ impl Default for WalkOptions {
             speed: 1.3,
             stride_frequency: 0.9,
             fixed_joints: Vec::new(),
-            subject: Subject {
-                stature: 1.75,
-                mass: 75.0,
-                sex: Sex::Male,
-            },
+            subject: super::analytic::subject(),
         }
     }
 }
