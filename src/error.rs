@@ -86,6 +86,9 @@ pub enum Error {
     /// A file that cannot be imported (unreadable C3D, inconsistent header or parameters).
     #[error("{path}: cannot import: {what}")]
     Import { path: PathBuf, what: String },
+    /// Inputs to a dynamics computation that do not fit the model (sizes, indices, geometry).
+    #[error("inverse dynamics: {0}")]
+    Dynamics(String),
 }
 
 impl Error {

@@ -1,0 +1,387 @@
+//! The recursive Newton–Euler pass (Eq. 2–3) in the lab frame, allocation-free per frame.
+
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+
+use super::passive::cardan_rates_from_matrix;
+use crate::kinematics::angles_from_rotation;
+use crate::model::{passive_torque, Model, Segment};
+use crate::{Error, Result};
+
+/// One segment's motion at one instant, lab frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegmentMotion {
+    /// Rotation from the segment frame to the lab frame (the paper's `T_i`).
+    pub rotation: Matrix3<f64>,
+    /// The segment frame's origin in the lab, m.
+    pub origin: Vector3<f64>,
+    /// Angular velocity, lab frame, rad/s.
+    pub omega: Vector3<f64>,
+    /// Angular acceleration, lab frame, rad/s².
+    pub alpha: Vector3<f64>,
+    /// Acceleration of the segment frame's origin, lab frame, m/s².
+    pub origin_acc: Vector3<f64>,
+}
+
+impl SegmentMotion {
+    /// A segment at rest at a pose.
+    pub fn at_rest(rotation: Matrix3<f64>, origin: Vector3<f64>) -> Self {
+        SegmentMotion {
+            rotation,
+            origin,
+            omega: Vector3::zeros(),
+            alpha: Vector3::zeros(),
+            origin_acc: Vector3::zeros(),
+        }
+    }
+
+    /// Position, lab, m, of a point given in the segment frame.
+    pub fn point(&self, local: &Vector3<f64>) -> Vector3<f64> {
+        self.origin + self.rotation * local
+    }
+
+    /// Acceleration, lab, m/s², of a point fixed in the segment, given in the segment frame:
+    /// `a = a_o + α×r + ω×(ω×r)`, `r = T·local`.
+    pub fn point_acc(&self, local: &Vector3<f64>) -> Vector3<f64> {
+        let r = self.rotation * local;
+        self.origin_acc + self.alpha.cross(&r) + self.omega.cross(&self.omega.cross(&r))
+    }
+}
+
+/// An external load on one segment, lab frame: a force through a point plus a free couple.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExternalWrench {
+    /// Index of the segment it acts on.
+    pub segment: usize,
+    /// Point of application (e.g. the centre of pressure), lab, m.
+    pub point: Vector3<f64>,
+    /// Force on the body, lab, N.
+    pub force: Vector3<f64>,
+    /// Free couple on the body, lab, N·m (e.g. a plate's free moment).
+    pub moment: Vector3<f64>,
+}
+
+/// The loads at one joint at one instant. See the module docs for the sign conventions.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct JointLoad {
+    /// Joint centre, lab, m (from the child's pose and `Joint::in_child`).
+    pub centre: Vector3<f64>,
+    /// Reaction force on the child from the parent, lab, N.
+    pub force: Vector3<f64>,
+    /// Net joint torque on the child from the parent about the joint centre, lab, N·m.
+    pub torque: Vector3<f64>,
+    /// Net torque on the parent's axes `[flexion (y), adduction (x), rotation (z)]`, N·m.
+    pub torque_axes: [f64; 3],
+    /// Cardan joint angles `[flexion, adduction, rotation]`, rad.
+    pub angles: [f64; 3],
+    /// Their rates, rad/s (`θ̇ = E(θ)⁻¹ ω_rel`).
+    pub rates: [f64; 3],
+    /// Passive torque per axis (Eq. 1), N·m; 0 where the joint has no element.
+    pub passive: [f64; 3],
+    /// Passive torque as a lab vector, N·m.
+    pub passive_lab: Vector3<f64>,
+    /// Muscular torque per axis = net − passive, N·m.
+    pub muscular: [f64; 3],
+    /// Muscular torque as a lab vector, N·m.
+    pub muscular_lab: Vector3<f64>,
+}
+
+/// The wrench left at the root: what the environment would have to add to the root segment
+/// for the motion and the external loads to be consistent (0 for perfect data).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Residual {
+    /// Residual force, lab, N.
+    pub force: Vector3<f64>,
+    /// Residual moment about the whole-body centre of mass, lab, N·m.
+    pub moment: Vector3<f64>,
+    /// The whole-body centre of mass, lab, m.
+    pub com: Vector3<f64>,
+}
+
+/// Output and workspace of [`inverse_dynamics`] for one model: built once, reused every frame
+/// (no allocation per frame).
+#[derive(Debug, Clone)]
+pub struct DynamicsFrame {
+    /// Per joint, in the order of `Model::joints`.
+    pub joints: Vec<JointLoad>,
+    /// The root residual.
+    pub residual: Residual,
+    /// Per segment, its centre of mass, lab, m.
+    pub com: Vec<Vector3<f64>>,
+    /// Compute joint angles and rates at every joint (default). When false, only at joints
+    /// with a passive element (Eq. 1 needs them); elsewhere `angles` and `rates` are NaN —
+    /// for callers that have the angles from kinematics already and want the speed.
+    pub all_angles: bool,
+    /// Per segment, `T·com`: the CoM's offset from the frame origin, lab, m.
+    com_off: Vec<Vector3<f64>>,
+    /// Force on each segment from its children and the external loads, lab, N.
+    acc_force: Vec<Vector3<f64>>,
+    /// Their moment about the segment's centre of mass, lab, N·m.
+    acc_moment: Vec<Vector3<f64>>,
+    /// Per joint, `restᵀ` as a matrix (precomputed).
+    rest_t: Vec<Matrix3<f64>>,
+}
+
+impl DynamicsFrame {
+    /// Workspace for `model`. Fails if the model's tree is not ordered parents before
+    /// children or its joint indices are inconsistent (the recursion relies on both).
+    pub fn new(model: &Model) -> Result<Self> {
+        let n = model.segments.len();
+        if n == 0 {
+            return Err(Error::Dynamics(format!(
+                "model {:?} has no segments",
+                model.variant
+            )));
+        }
+        for (i, seg) in model.segments.iter().enumerate() {
+            match (i, seg.parent, seg.joint) {
+                (0, None, None) => {}
+                (0, _, _) => {
+                    return Err(Error::Dynamics(format!(
+                        "root segment {:?} must have no parent and no joint",
+                        seg.name
+                    )))
+                }
+                (_, Some(p), Some(j)) if p < i && j < model.joints.len() => {
+                    let joint = &model.joints[j];
+                    if joint.parent != p || joint.child != i {
+                        return Err(Error::Dynamics(format!(
+                            "joint {:?} connects segments {}→{}, but segment {:?} (index {i}) \
+                             names parent {p} and that joint",
+                            joint.name, joint.parent, joint.child, seg.name
+                        )));
+                    }
+                }
+                _ => {
+                    return Err(Error::Dynamics(format!(
+                        "segment {:?} (index {i}) needs a parent listed before it and a valid \
+                         joint index",
+                        seg.name
+                    )))
+                }
+            }
+        }
+        Ok(DynamicsFrame {
+            joints: vec![JointLoad::default(); model.joints.len()],
+            residual: Residual::default(),
+            com: vec![Vector3::zeros(); n],
+            all_angles: true,
+            com_off: vec![Vector3::zeros(); n],
+            acc_force: vec![Vector3::zeros(); n],
+            acc_moment: vec![Vector3::zeros(); n],
+            rest_t: model
+                .joints
+                .iter()
+                .map(|j| j.rest.to_rotation_matrix().matrix().transpose())
+                .collect(),
+        })
+    }
+}
+
+/// Recursive Newton–Euler inverse dynamics for one frame (Eq. 2–3), lab frame, from the
+/// terminal segments to the root; fills `out`.
+///
+/// `motion[i]` is segment `i`'s motion; `external` the loads on the body (force plates, …).
+/// The centre-of-mass acceleration of each segment follows from its motion,
+/// `a_c = a_o + α×r + ω×(ω×r)`, `r = T·com`. Fails (without touching the outputs' meaning)
+/// if the lengths do not match the model or a wrench names a segment that does not exist.
+pub fn inverse_dynamics(
+    model: &Model,
+    motion: &[SegmentMotion],
+    external: &[ExternalWrench],
+    out: &mut DynamicsFrame,
+) -> Result<()> {
+    let n = model.segments.len();
+    if motion.len() != n || out.com.len() != n || out.joints.len() != model.joints.len() {
+        return Err(Error::Dynamics(format!(
+            "model {:?} has {n} segments and {} joints, but {} segment motions and a workspace \
+             for {} segments were given",
+            model.variant,
+            model.joints.len(),
+            motion.len(),
+            out.com.len()
+        )));
+    }
+    let g = model.gravity;
+
+    // Centres of mass, and the whole-body centre of mass for the residual.
+    let mut mass = 0.0;
+    let mut mass_com = Vector3::zeros();
+    for (i, seg) in model.segments.iter().enumerate() {
+        let r = motion[i].rotation * seg.com;
+        let c = motion[i].origin + r;
+        out.com_off[i] = r;
+        out.com[i] = c;
+        out.acc_force[i] = Vector3::zeros();
+        out.acc_moment[i] = Vector3::zeros();
+        mass += seg.mass;
+        mass_com += seg.mass * c;
+    }
+
+    // External loads: force through the point plus a free couple, about each segment's CoM.
+    for w in external {
+        if w.segment >= n {
+            return Err(Error::Dynamics(format!(
+                "an external wrench names segment index {}, but model {:?} has {n} segments",
+                w.segment, model.variant
+            )));
+        }
+        out.acc_force[w.segment] += w.force;
+        out.acc_moment[w.segment] += (w.point - out.com[w.segment]).cross(&w.force) + w.moment;
+    }
+
+    // Terminal segments first: children have larger indices than their parents.
+    for i in (1..n).rev() {
+        let seg = &model.segments[i];
+        let m = &motion[i];
+        let (Some(p), Some(j)) = (seg.parent, seg.joint) else {
+            return Err(Error::Dynamics(format!(
+                "segment {:?} (index {i}) has no parent; only the root may",
+                seg.name
+            )));
+        };
+        let joint = &model.joints[j];
+        let (f, tau, centre) = segment_balance(seg, m, &out.com[i], &g, &joint.in_child, out, i);
+
+        // Hand the joint's reaction to the parent: it acts there as −f, −τ at the centre.
+        let cp = out.com[p];
+        out.acc_force[p] -= f;
+        out.acc_moment[p] -= tau + (centre - cp).cross(&f);
+
+        // Resolve on the parent's axes and split off the passive torque (Eq. 1).
+        // Departure: Eq. 3 adds T_i·n^p with n^p in the child's frame; Eq. 1's n^p (its −c·φ̇
+        // damps) is the torque on the child along +φ, so muscles make net − passive, and we
+        // resolve on the parent's axes as the joint angles are measured there.
+        let mp = &motion[p];
+        let tp = &mp.rotation;
+        let local = tp.tr_mul(&tau);
+        let torque_axes = [local.y, local.x, local.z];
+        let has_passive = joint.passive.iter().any(Option::is_some);
+        let (mut angles, mut rates) = ([f64::NAN; 3], [f64::NAN; 3]);
+        let mut passive = [0.0; 3];
+        if has_passive || out.all_angles {
+            // Rotation from rest in the parent's frame, q = Tpᵀ·Tc·restᵀ (crate::kinematics).
+            let r_rel = tp.tr_mul(&m.rotation) * out.rest_t[j];
+            let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r_rel));
+            angles = angles_from_rotation(&q);
+            let omega_rel = tp.tr_mul(&(m.omega - mp.omega));
+            rates = cardan_rates_from_matrix(&r_rel, &angles, &omega_rel);
+            for k in 0..3 {
+                if let Some(el) = &joint.passive[k] {
+                    passive[k] = passive_torque(el, angles[k], rates[k]);
+                }
+            }
+        }
+        // Axis order [flexion=y, adduction=x, rotation=z] → parent-frame (x, y, z).
+        let passive_lab = if has_passive {
+            tp * Vector3::new(passive[1], passive[0], passive[2])
+        } else {
+            Vector3::zeros()
+        };
+        let muscular = [
+            torque_axes[0] - passive[0],
+            torque_axes[1] - passive[1],
+            torque_axes[2] - passive[2],
+        ];
+        out.joints[j] = JointLoad {
+            centre,
+            force: f,
+            torque: tau,
+            torque_axes,
+            angles,
+            rates,
+            passive,
+            passive_lab,
+            muscular,
+            muscular_lab: tau - passive_lab,
+        };
+    }
+
+    // The root: whatever is left unbalanced is the residual.
+    let root = &model.segments[0];
+    let (f, tau_c, _) = segment_balance(
+        root,
+        &motion[0],
+        &out.com[0],
+        &g,
+        &root.com, // the "joint" at the CoM: τ is then about the CoM
+        out,
+        0,
+    );
+    let com = if mass > 0.0 {
+        mass_com / mass
+    } else {
+        out.com[0]
+    };
+    out.residual = Residual {
+        force: f,
+        moment: tau_c + (out.com[0] - com).cross(&f),
+        com,
+    };
+    Ok(())
+}
+
+/// Eq. 2 and Eq. 3 for one segment: the force `f` and couple `τ` (about the point `at`,
+/// given in the segment frame) that the parent must apply for the segment's motion, given
+/// what its children and the external loads already apply (in `out`'s accumulators).
+/// Returns `(f, τ, point in lab)`.
+#[inline(always)]
+fn segment_balance(
+    seg: &Segment,
+    m: &SegmentMotion,
+    c: &Vector3<f64>,
+    g: &Vector3<f64>,
+    at: &Vector3<f64>,
+    out: &DynamicsFrame,
+    i: usize,
+) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+    let (ma, dh) = momentum_rate_with(seg, m, &out.com_off[i]);
+    // Eq. 2: f_i = Σ f_children + m·a_c − Σ f_E − m·g
+    let f = ma - seg.mass * g - out.acc_force[i];
+    let centre = m.point(at);
+    // Eq. 3 (without the passive terms, which are split off afterwards):
+    // τ_i = Σ children + dH − (r_j − r_c)×f − Σ_E[(r_E − r_c)×f_E + n_E]
+    let tau = dh - (centre - c).cross(&f) - out.acc_moment[i];
+    (f, tau, centre)
+}
+
+/// A segment's rate of change of linear momentum `m·a_c` (N) and of angular momentum about
+/// its centre of mass `T(I ω̇ + ω × I ω)` in body terms, i.e. `I_lab α + ω × I_lab ω`
+/// (N·m), both lab frame.
+pub fn momentum_rate(seg: &Segment, m: &SegmentMotion) -> (Vector3<f64>, Vector3<f64>) {
+    momentum_rate_with(seg, m, &(m.rotation * seg.com))
+}
+
+/// [`momentum_rate`] with the CoM offset `r = T·com` (lab) already known.
+#[inline(always)]
+fn momentum_rate_with(
+    seg: &Segment,
+    m: &SegmentMotion,
+    r: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let a_c = m.origin_acc + m.alpha.cross(r) + m.omega.cross(&m.omega.cross(r));
+    let t = &m.rotation;
+    let w_b = t.tr_mul(&m.omega);
+    let a_b = t.tr_mul(&m.alpha);
+    let dh = t * (seg.inertia * a_b + w_b.cross(&(seg.inertia * w_b)));
+    (seg.mass * a_c, dh)
+}
+
+/// The external wrench the whole body needs for its motion: the total rate of change of
+/// momentum of all segments minus gravity, `F = Σ m_i (a_ci − g)` (N), and its moment about
+/// `about` (lab, m), `M = Σ [Ḣ_ci + (c_i − about) × m_i (a_ci − g)]` (N·m). Applied to the
+/// body (anywhere, as a force through `about` plus the couple `M`), it leaves a zero residual.
+pub fn required_external_wrench(
+    model: &Model,
+    motion: &[SegmentMotion],
+    about: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let mut f = Vector3::zeros();
+    let mut moment = Vector3::zeros();
+    for (seg, m) in model.segments.iter().zip(motion) {
+        let (ma, dh) = momentum_rate(seg, m);
+        let fi = ma - seg.mass * model.gravity;
+        f += fi;
+        moment += dh + (m.point(&seg.com) - about).cross(&fi);
+    }
+    (f, moment)
+}
