@@ -16,6 +16,12 @@ use nalgebra::Vector3;
 pub const CONDITIONED_MARKERS: &str = crate::io::schema::topics::CONDITIONED_MARKERS;
 /// Conditioned force-plate wrenches (plate frame, at the plate origin).
 pub const CONDITIONED_PLATES: &str = crate::io::schema::topics::CONDITIONED_WRENCHES;
+/// Joint angles (Cardan flexion–adduction–rotation of the distal segment relative to the
+/// proximal one, from the standing posture), rad.
+pub const JOINT_ANGLE: &str = "/joint/angle";
+/// Force-plate loads in the lab frame: force, centre of pressure, free moment, the segment
+/// each acts on.
+pub const PLATE_LOADS: &str = "/plates/load";
 /// Joint reaction forces (lab frame, on the distal segment from the proximal one).
 pub const JOINT_FORCE: &str = "/joint/force";
 /// Net joint torques (lab frame and anatomical axes).

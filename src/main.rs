@@ -42,9 +42,11 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Read a recording, condition its signals, compute the loads, write a new MCAP.
-    #[command(after_help = "Examples:\n  bodyload process session.mcap -o session.loads.mcap\n  \
+    #[command(
+        after_help = "Examples:\n  bodyload process session.mcap -o session.loads.mcap\n  \
 bodyload process session.mcap -o out.mcap --rate 200 --cutoff 8 --variant gait\n  \
-bodyload process session.mcap -o out.mcap --topics markers=/vicon/markers --topics plate=/fp/left")]
+bodyload process session.mcap -o out.mcap --topics markers=/vicon/markers --topics plate=/fp/left"
+    )]
     Process(ProcessArgs),
     /// Summarise an MCAP file: channels, schemas, counts, rates, gaps, metadata.
     Inspect {

@@ -12,10 +12,13 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
+use nalgebra::Vector3;
+
 use crate::channels::{self, JsonObject};
-use crate::condition::{self, ConditionOptions, Conditioned};
+use crate::condition::{self, ConditionOptions, Conditioned, ConditionedPoses};
+use crate::dynamics::{self, DynamicsFrame, ExternalWrench, PlateLoad, SegmentMotion};
 use crate::io::{self, OutputWriter, ReadOptions};
-use crate::model::{self, Model};
+use crate::model::{self, Axis, Model};
 use crate::recording::{Recording, Sex, Subject};
 use crate::{Error, Result, Warning};
 
@@ -196,7 +199,8 @@ pub fn process(
         output: output.to_path_buf(),
         frames: cond.times.len(),
         rate: cond.rate,
-        duration: cond.times.last().copied().unwrap_or(0.0) - cond.times.first().copied().unwrap_or(0.0),
+        duration: cond.times.last().copied().unwrap_or(0.0)
+            - cond.times.first().copied().unwrap_or(0.0),
         channels: BTreeMap::new(),
         gaps_filled: cond.gaps.iter().filter(|g| g.filled).count(),
         gaps_left: cond.gaps.iter().filter(|g| !g.filled).count(),
@@ -204,14 +208,83 @@ pub fn process(
         warnings: Vec::new(),
     };
 
-    // 4. Write (the conditioned channels now; dynamics joins here when poses are present).
     progress.stage("writing", cond.times.len() as u64);
     write_conditioned(&mut writer, &rec, &cond, &mut summary, progress)?;
 
-    writer.add_provenance(&provenance(input, opts, command_line, None)?)?;
+    // 3. The fold over frames: inverse dynamics, when the recording carries segment poses
+    // (marker-based kinematics joins here in a later stage).
+    let model = match &cond.poses {
+        Some(poses) => {
+            let subject = resolve_subject(input, opts, &rec)?;
+            let model = load_model(opts.model_file.as_deref(), &subject, &opts.variant)?;
+            progress.stage("dynamics", cond.times.len() as u64);
+            fold_dynamics(
+                &mut writer,
+                &rec,
+                &cond,
+                poses,
+                &model,
+                opts,
+                &mut summary,
+                &mut warnings,
+                progress,
+            )?;
+            Some(model)
+        }
+        None => None,
+    };
+
+    writer.add_provenance(&provenance(input, opts, command_line, model.as_ref())?)?;
     writer.finish()?;
     summary.warnings = warnings;
     Ok(summary)
+}
+
+/// The subject: command-line values override the recording's `bodyload.subject` record; a
+/// subject without mass or stature is an error that says how to give one.
+fn resolve_subject(input: &Path, opts: &ProcessOptions, rec: &Recording) -> Result<Subject> {
+    let from_file = rec.subject;
+    let stature = opts.stature.or(from_file.map(|s| s.stature));
+    let mass = opts.mass.or(from_file.map(|s| s.mass));
+    let sex = opts.sex.or(from_file.map(|s| s.sex));
+    let missing: Vec<&str> = [
+        ("stature (--stature M)", stature.is_none()),
+        ("body mass (--mass KG)", mass.is_none()),
+        ("sex (--sex male|female)", sex.is_none()),
+    ]
+    .iter()
+    .filter(|(_, m)| *m)
+    .map(|(n, _)| *n)
+    .collect();
+    if !missing.is_empty() {
+        return Err(Error::BadMetadata {
+            path: input.to_path_buf(),
+            name: "bodyload.subject".into(),
+            what: format!(
+                "the inverse dynamics needs the subject's {}; give it on the command line or \
+                 add a bodyload.subject metadata record (stature_m, mass_kg, sex)",
+                missing.join(", ")
+            ),
+        });
+    }
+    let subject = Subject {
+        stature: stature.unwrap_or_default(),
+        mass: mass.unwrap_or_default(),
+        sex: sex.unwrap_or(Sex::Male),
+    };
+    if !(subject.mass.is_finite() && subject.mass > 0.0) {
+        return Err(Error::BadOption(format!(
+            "the subject's body mass must be a positive number of kg, not {}",
+            subject.mass
+        )));
+    }
+    if !(subject.stature.is_finite() && subject.stature > 0.5 && subject.stature < 2.8) {
+        return Err(Error::BadOption(format!(
+            "the subject's stature must be in metres (0.5–2.8 m), not {}",
+            subject.stature
+        )));
+    }
+    Ok(subject)
 }
 
 /// Log time (ns) of an analysis-clock instant.
@@ -324,4 +397,324 @@ fn flatten_options(prefix: &str, v: &serde_json::Value, out: &mut BTreeMap<Strin
             out.insert(prefix.to_string(), other.to_string());
         }
     }
+}
+
+/// For each model segment, the index of the pose-track segment that moves it: a segment of a
+/// variant moves as the standard segment it is named after (the first it stands for).
+fn pose_map(model: &Model, poses: &ConditionedPoses) -> Result<Vec<usize>> {
+    model
+        .segments
+        .iter()
+        .map(|seg| {
+            let own = seg.merged.first().unwrap_or(&seg.name);
+            poses.segments.iter().position(|p| p == own).ok_or_else(|| {
+                Error::MissingChannel {
+                    path: PathBuf::from(&poses.topic),
+                    role: format!("pose for segment {own:?}"),
+                    available: poses.segments.join(", "),
+                    hint: "the pose channel must carry every segment of the model (child_frame_id = segment name)".into(),
+                }
+            })
+        })
+        .collect()
+}
+
+/// Stage 3, the per-frame fold: segment motion and plate loads → inverse dynamics (Eq. 1–3)
+/// → joint channels. Frames are visited in time order; later stages (muscle state) carry
+/// their state from one frame to the next here.
+#[allow(clippy::too_many_arguments)]
+fn fold_dynamics(
+    writer: &mut OutputWriter,
+    rec: &Recording,
+    cond: &Conditioned,
+    poses: &ConditionedPoses,
+    model: &Model,
+    opts: &ProcessOptions,
+    summary: &mut Summary,
+    warnings: &mut Vec<Warning>,
+    progress: &dyn Progress,
+) -> Result<()> {
+    let map = pose_map(model, poses)?;
+    let np = poses.segments.len();
+    // Plates with geometry; a plate without geometry cannot be placed on the body.
+    // Each with the model segment it is fixed to, if the geometry names one.
+    let mut plates = Vec::new();
+    for (k, p) in cond.plates.iter().enumerate() {
+        match rec.plate_geometry.iter().find(|g| g.plate == p.plate) {
+            Some(g) => {
+                let fixed = match &g.segment {
+                    Some(name) => Some(
+                        model
+                            .segments
+                            .iter()
+                            .position(|s| s.merged.iter().any(|m| m == name))
+                            .ok_or_else(|| Error::BadMetadata {
+                                path: PathBuf::from(&rec.source),
+                                name: "bodyload.force_plate".into(),
+                                what: format!(
+                                    "plate {:?} is fixed to segment {name:?}, which model variant {:?} does not have",
+                                    p.plate, model.variant
+                                ),
+                            })?,
+                    ),
+                    None => None,
+                };
+                plates.push((k, g, fixed));
+            }
+            None => warnings.push(Warning {
+                topic: Some(p.topic.clone()),
+                time_s: None,
+                message: format!(
+                    "force plate {:?} has no geometry (bodyload.force_plate metadata); its load is left out of the dynamics",
+                    p.plate
+                ),
+            }),
+        }
+    }
+    let feet = dynamics::foot_segments(model);
+    let body_weight = model.total_mass() * model.gravity.norm();
+    let stature = resolve_subject(Path::new(&rec.source), opts, rec)?.stature;
+
+    let ch_angle = writer.add_channel(
+        channels::JOINT_ANGLE,
+        io::schema::JOINT_ANGLES,
+        io::schema::JOINT_ANGLES_SCHEMA,
+    )?;
+    let ch_force = writer.add_channel(
+        channels::JOINT_FORCE,
+        io::schema::JOINT_FORCES,
+        io::schema::JOINT_FORCES_SCHEMA,
+    )?;
+    let ch_torque = writer.add_channel(
+        channels::JOINT_TORQUE,
+        io::schema::JOINT_TORQUES,
+        io::schema::JOINT_TORQUES_SCHEMA,
+    )?;
+    let ch_passive = writer.add_channel(
+        channels::JOINT_PASSIVE_TORQUE,
+        io::schema::JOINT_AXIS_TORQUES,
+        io::schema::JOINT_AXIS_TORQUES_SCHEMA,
+    )?;
+    let ch_muscle = writer.add_channel(
+        channels::JOINT_MUSCLE_TORQUE,
+        io::schema::JOINT_AXIS_TORQUES,
+        io::schema::JOINT_AXIS_TORQUES_SCHEMA,
+    )?;
+    let ch_loads = writer.add_channel(
+        channels::PLATE_LOADS,
+        io::schema::PLATE_LOADS,
+        io::schema::PLATE_LOADS_SCHEMA,
+    )?;
+    let ch_quality = writer.add_channel(
+        channels::QUALITY_DYNAMICS,
+        io::schema::DYNAMICS_QUALITY,
+        io::schema::DYNAMICS_QUALITY_SCHEMA,
+    )?;
+
+    let mut frame = DynamicsFrame::new(model)?;
+    let mut motion = vec![
+        SegmentMotion::at_rest(nalgebra::Matrix3::identity(), Vector3::zeros());
+        model.segments.len()
+    ];
+    let mut loads: Vec<PlateLoad> = Vec::with_capacity(plates.len());
+    let mut external: Vec<ExternalWrench> = Vec::with_capacity(plates.len());
+    let mut distances = Vec::with_capacity(plates.len());
+    let mut json = JsonObject::new();
+    let mut max_residual: f64 = 0.0;
+    let mut shared_plate_warned = false;
+
+    for (k, &t) in cond.times.iter().enumerate() {
+        let time = log_time(rec, t);
+        for (i, &p) in map.iter().enumerate() {
+            let j = k * np + p;
+            motion[i] = SegmentMotion {
+                rotation: poses.rotation[j].to_rotation_matrix().into_inner(),
+                origin: poses.origin[j],
+                omega: poses.angular_velocity[j],
+                alpha: poses.angular_acceleration[j],
+                origin_acc: poses.origin_acceleration[j],
+            };
+        }
+        loads.clear();
+        for &(c, geom, _) in &plates {
+            let p = &cond.plates[c];
+            if let Some(load) =
+                dynamics::plate_load(c, geom, &p.force[k], &p.moment[k], opts.plate_threshold)?
+            {
+                loads.push(load);
+            }
+        }
+        dynamics::assign_plates_to_feet(
+            model,
+            &motion,
+            &feet,
+            &loads,
+            &mut external,
+            &mut distances,
+        )?;
+        // A plate fixed to a segment loads that segment, wherever its CoP is.
+        for (w, load) in external.iter_mut().zip(&loads) {
+            if let Some(&(_, _, Some(seg))) = plates.iter().find(|p| p.0 == load.plate) {
+                w.segment = seg;
+            }
+        }
+        if !shared_plate_warned {
+            for (a, wa) in external.iter().enumerate() {
+                if external[a + 1..].iter().any(|wb| wb.segment == wa.segment) {
+                    shared_plate_warned = true;
+                    warnings.push(Warning {
+                        topic: Some(channels::PLATE_LOADS.into()),
+                        time_s: Some(t),
+                        message: format!(
+                            "two loaded plates act on {:?} at once; both loads are applied to it (first time shown)",
+                            model.segments[wa.segment].name
+                        ),
+                    });
+                    break;
+                }
+            }
+        }
+        dynamics::inverse_dynamics(model, &motion, &external, &mut frame)?;
+
+        json.clear();
+        for (j, joint) in model.joints.iter().enumerate() {
+            let l = &frame.joints[j];
+            json.open(&joint.name);
+            for a in Axis::ALL {
+                json.num(a.name(), l.angles[a as usize]);
+            }
+            json.close();
+        }
+        writer.write(ch_angle, time, json.finish().as_bytes())?;
+
+        json.clear();
+        for (j, joint) in model.joints.iter().enumerate() {
+            json.vec3(&joint.name, &frame.joints[j].force);
+        }
+        writer.write(ch_force, time, json.finish().as_bytes())?;
+
+        json.clear();
+        for (j, joint) in model.joints.iter().enumerate() {
+            let l = &frame.joints[j];
+            json.open(&joint.name);
+            for a in Axis::ALL {
+                json.num(a.name(), l.torque_axes[a as usize]);
+            }
+            json.vec3("lab", &l.torque).close();
+        }
+        writer.write(ch_torque, time, json.finish().as_bytes())?;
+
+        for (ch, pick) in [(ch_passive, true), (ch_muscle, false)] {
+            json.clear();
+            for (j, joint) in model.joints.iter().enumerate() {
+                let l = &frame.joints[j];
+                let v = if pick { &l.passive } else { &l.muscular };
+                json.open(&joint.name);
+                for a in Axis::ALL {
+                    json.num(a.name(), v[a as usize]);
+                }
+                json.close();
+            }
+            writer.write(ch, time, json.finish().as_bytes())?;
+        }
+
+        json.clear();
+        for &(c, _, _) in &plates {
+            let name = &cond.plates[c].plate;
+            match loads.iter().position(|l| l.plate == c) {
+                Some(i) => {
+                    json.open(name)
+                        .bool("loaded", true)
+                        .vec3("force", &loads[i].force)
+                        .vec3("cop", &loads[i].cop)
+                        .num("free_moment", loads[i].free_moment)
+                        .str("segment", &model.segments[external[i].segment].name)
+                        .num("distance", distances[i])
+                        .close();
+                }
+                None => {
+                    json.open(name).bool("loaded", false).close();
+                }
+            }
+        }
+        writer.write(ch_loads, time, json.finish().as_bytes())?;
+
+        let r = &frame.residual;
+        let force_bw = r.force.norm() / body_weight;
+        max_residual = max_residual.max(force_bw);
+        json.clear();
+        json.open("residual")
+            .vec3("force", &r.force)
+            .vec3("moment", &r.moment)
+            .num("force_bw", force_bw)
+            .num("moment_bwh", r.moment.norm() / (body_weight * stature))
+            .close();
+        writer.write(ch_quality, time, json.finish().as_bytes())?;
+        progress.advance(1);
+    }
+    let n = cond.times.len() as u64;
+    for topic in [
+        channels::JOINT_ANGLE,
+        channels::JOINT_FORCE,
+        channels::JOINT_TORQUE,
+        channels::JOINT_PASSIVE_TORQUE,
+        channels::JOINT_MUSCLE_TORQUE,
+        channels::PLATE_LOADS,
+        channels::QUALITY_DYNAMICS,
+    ] {
+        *summary.channels.entry(topic.to_string()).or_default() += n;
+    }
+    summary.max_residual_force_bw = Some(max_residual);
+    Ok(())
+}
+
+/// `bodyload synth`: write a synthetic recording with known ground truth.
+///
+/// `analytic`: independent marker trajectories and analytic plate wrenches (for the
+/// conditioning); `walking`: the whole-body standard model walking, with segment poses and
+/// force plates whose loads are the exact rate of change of the body's momentum.
+pub fn synth_to_file(
+    output: &Path,
+    motion: &str,
+    duration: f64,
+    rate: f64,
+    seed: u64,
+    noise: f64,
+    gaps: bool,
+) -> Result<()> {
+    let rec = match motion {
+        "analytic" => crate::synth::analytic_recording(&crate::synth::SynthOptions {
+            duration,
+            rate,
+            seed,
+            noise,
+            gaps,
+            ..Default::default()
+        })?,
+        "walking" => {
+            if noise != 0.0 {
+                return Err(Error::BadOption(
+                    "--noise applies to marker trajectories (--motion analytic); the walking motion carries exact segment poses".into(),
+                ));
+            }
+            let opts = crate::synth::WalkOptions {
+                duration,
+                rate,
+                ..Default::default()
+            };
+            let model = load_model(None, &opts.subject, "whole-body")?;
+            crate::synth::walking_recording(&model, &opts)?
+        }
+        other => {
+            return Err(Error::BadOption(format!(
+                "unknown synthetic motion {other:?}; choose analytic or walking"
+            )))
+        }
+    };
+    let extra: Vec<(String, BTreeMap<String, String>)> = rec
+        .metadata
+        .iter()
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
+    io::write_recording(output, &rec, &extra)
 }

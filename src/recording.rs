@@ -96,6 +96,11 @@ pub struct PlateGeometry {
     pub rotation: UnitQuaternion<f64>,
     /// The four corners of the top surface, m, lab frame (C3D FORCE_PLATFORM:CORNERS order).
     pub corners: [Vector3<f64>; 4],
+    /// The segment this plate is fixed to, when it is (a split-belt treadmill lane, an
+    /// instrumented shoe or pedal); `None` = the load goes to the foot nearest its centre of
+    /// pressure.
+    #[serde(default)]
+    pub segment: Option<String>,
 }
 
 /// The subject's anthropometry.

@@ -38,9 +38,18 @@ fn process_refuses_to_overwrite_its_input() {
     let dir = tempfile::tempdir().unwrap();
     let input = synth(dir.path(), "in.mcap", "analytic", "1");
     let before = std::fs::read(&input).unwrap();
-    let o = bodyload(&["process", input.to_str().unwrap(), "-o", input.to_str().unwrap()]);
+    let o = bodyload(&[
+        "process",
+        input.to_str().unwrap(),
+        "-o",
+        input.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("refusing to write the output over the input"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("refusing to write the output over the input"),
+        "{}",
+        stderr(&o)
+    );
     assert_eq!(std::fs::read(&input).unwrap(), before);
 }
 
@@ -50,7 +59,12 @@ fn missing_input_is_named() {
     let dir = tempfile::tempdir().unwrap();
     let missing = dir.path().join("nope.mcap");
     let out = dir.path().join("out.mcap");
-    let o = bodyload(&["process", missing.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    let o = bodyload(&[
+        "process",
+        missing.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("nope.mcap"), "{}", stderr(&o));
     assert!(!out.exists(), "no output may be left behind");
@@ -62,7 +76,12 @@ fn output_in_missing_folder_is_named() {
     let dir = tempfile::tempdir().unwrap();
     let input = synth(dir.path(), "in.mcap", "analytic", "1");
     let out = dir.path().join("no-such-dir").join("out.mcap");
-    let o = bodyload(&["process", input.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    let o = bodyload(&[
+        "process",
+        input.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("no-such-dir"), "{}", stderr(&o));
     assert!(!out.exists());
@@ -75,7 +94,12 @@ fn non_mcap_input_is_rejected() {
     let input = dir.path().join("notes.mcap");
     std::fs::write(&input, b"these are not the bytes you are looking for").unwrap();
     let out = dir.path().join("out.mcap");
-    let o = bodyload(&["process", input.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    let o = bodyload(&[
+        "process",
+        input.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).to_lowercase().contains("mcap"), "{}", stderr(&o));
     assert!(!out.exists());
@@ -92,7 +116,12 @@ fn process_is_deterministic() {
     let a = dir.path().join("a.mcap");
     let b = dir.path().join("b.mcap");
     for out in [&a, &b] {
-        let o = bodyload(&["process", input.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+        let o = bodyload(&[
+            "process",
+            input.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ]);
         assert!(o.status.success(), "{}", stderr(&o));
     }
     assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
@@ -105,7 +134,12 @@ fn inspect_lists_conditioned_channels_and_provenance() {
     let dir = tempfile::tempdir().unwrap();
     let input = synth(dir.path(), "in.mcap", "analytic", "2");
     let out = dir.path().join("out.mcap");
-    let o = bodyload(&["process", input.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    let o = bodyload(&[
+        "process",
+        input.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let o = bodyload(&["inspect", out.to_str().unwrap(), "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -138,7 +172,10 @@ fn fixtures_regenerate_identically() {
             continue;
         };
         let mut args: Vec<String> = rest.split_whitespace().map(String::from).collect();
-        let o_pos = args.iter().position(|a| a == "-o").expect("fixture line has -o");
+        let o_pos = args
+            .iter()
+            .position(|a| a == "-o")
+            .expect("fixture line has -o");
         let committed = root.join(&args[o_pos + 1]);
         let fresh = dir.path().join(committed.file_name().unwrap());
         args[o_pos + 1] = fresh.to_str().unwrap().to_string();
@@ -154,8 +191,14 @@ fn fixtures_regenerate_identically() {
             "{} differs from what `bodyload synth` makes now; run `make fixtures` and commit",
             committed.display()
         );
-        assert!(committed_bytes.len() < 2 * 1024 * 1024, "fixtures stay under 2 MB");
+        assert!(
+            committed_bytes.len() < 2 * 1024 * 1024,
+            "fixtures stay under 2 MB"
+        );
         checked += 1;
     }
-    assert!(checked >= 2, "the Makefile's fixtures target names the fixtures");
+    assert!(
+        checked >= 2,
+        "the Makefile's fixtures target names the fixtures"
+    );
 }

@@ -302,6 +302,7 @@ fn plate_cop_and_free_moment() {
         origin: centre - Vector3::new(0.0, 0.0, 0.04),
         rotation,
         corners,
+        segment: None,
     };
     let f = Vector3::new(40.0, -25.0, 700.0);
     let p = centre + Vector3::new(0.12, -0.07, 0.0);

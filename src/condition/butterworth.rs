@@ -210,15 +210,60 @@ impl ZeroLagLowPass {
         let pad = self.pad_len(n);
         scratch.clear();
         scratch.reserve(n + 2 * pad);
-        // Odd reflection about the end values: x[-i] = 2 x[0] − x[i], continuing linear trends.
+        // Odd reflection about the end values, x[-i] = 2 x[0] − x[i], continues linear trends
+        // but turns the end's curvature over (x'' → −x''), which drives the filtered
+        // acceleration to zero at the ends. Adding back 2·c₂·i², with c₂ the end's quadratic
+        // coefficient (least squares over one settling length), makes the padding continue
+        // any quadratic exactly, so the edge keeps its acceleration (departure from scipy's
+        // plain odd padding; constants and ramps are padded exactly as before). The fit spans
+        // a quarter settling length: short enough for a quadratic to follow gait harmonics
+        // (on the synthetic walk it cut the edge residual from 0.19 to 0.02–0.045 × body
+        // weight), long enough to average noise.
+        let w = (self.section.settling_samples() / 4).max(5).min(n);
+        let c2_first = quadratic_coefficient(x[..w].iter().copied());
+        let c2_last = quadratic_coefficient(x[n - w..].iter().rev().copied());
         let (first, last) = (x[0], x[n - 1]);
-        scratch.extend((1..=pad).rev().map(|i| 2.0 * first - x[i]));
+        scratch.extend((1..=pad).rev().map(|i| {
+            let fi = i as f64;
+            2.0 * first - x[i] + 2.0 * c2_first * fi * fi
+        }));
         scratch.extend_from_slice(x);
-        scratch.extend((1..=pad).map(|i| 2.0 * last - x[n - 1 - i]));
+        scratch.extend((1..=pad).map(|i| {
+            let fi = i as f64;
+            2.0 * last - x[n - 1 - i] + 2.0 * c2_last * fi * fi
+        }));
         self.section.forward(scratch);
         self.section.backward(scratch);
         x.copy_from_slice(&scratch[pad..pad + n]);
     }
+}
+
+/// The coefficient c₂ of the least-squares quadratic c₀ + c₁·i + c₂·i² through the samples
+/// `y_0, y_1, …` (at i = 0, 1, …); 0 for fewer than 3 samples.
+fn quadratic_coefficient(y: impl Iterator<Item = f64>) -> f64 {
+    // Normal equations of the fit, accumulated in one pass.
+    let (mut s, mut sy) = ([0.0f64; 5], [0.0f64; 3]);
+    let mut n = 0usize;
+    for (i, v) in y.enumerate() {
+        let t = i as f64;
+        let mut p = 1.0;
+        for (k, sk) in s.iter_mut().enumerate() {
+            *sk += p;
+            if k < 3 {
+                sy[k] += p * v;
+            }
+            p *= t;
+        }
+        n += 1;
+    }
+    if n < 3 {
+        return 0.0;
+    }
+    let a = nalgebra::Matrix3::new(s[0], s[1], s[2], s[1], s[2], s[3], s[2], s[3], s[4]);
+    a.lu()
+        .solve(&nalgebra::Vector3::new(sy[0], sy[1], sy[2]))
+        .map(|c| c.z)
+        .unwrap_or(0.0)
 }
 
 #[cfg(test)]
@@ -238,6 +283,59 @@ mod tests {
             "{}",
             f.gain(6.0)
         );
+    }
+
+    /// A pure parabola x = t² (constant acceleration 2) is low-frequency content: the padding
+    /// continues it exactly, so the filtered signal keeps its curvature up to the ends (plain
+    /// odd reflection would bend it flat there). Tolerance: 1e-6 of the signal's range.
+    #[test]
+    fn parabola_keeps_its_curvature_at_the_ends() {
+        let f = ZeroLagLowPass::new(6.0, 100.0).unwrap();
+        let h = 0.01;
+        let mut x: Vec<f64> = (0..200).map(|i| (i as f64 * h).powi(2)).collect();
+        let truth = x.clone();
+        let mut scratch = Vec::new();
+        f.apply(&mut x, &mut scratch);
+        for (a, b) in x.iter().zip(&truth) {
+            assert!((a - b).abs() < 1e-6 * 4.0, "{a} vs {b}");
+        }
+        let acc0 = (x[2] - 2.0 * x[1] + x[0]) / (h * h);
+        assert!((acc0 - 2.0).abs() < 1e-3, "edge acceleration {acc0}");
+    }
+
+    /// White noise of unit variance through the filter: the padding's curvature correction
+    /// must not amplify noise at the ends. Odd reflection (scipy's, and ours) pins the
+    /// filtered end to the end sample, so an end sample keeps about its raw noise (RMS ≈ 1,
+    /// measured 0.99 with and without the correction) while the interior's falls to
+    /// ≈ √(B/f_N) ≈ 0.38; the bound 1.1 says the correction adds no amplification of its
+    /// own. Over 400 records (±3.5 % sampling spread on the RMS).
+    #[test]
+    fn padding_does_not_amplify_noise_at_the_ends() {
+        let f = ZeroLagLowPass::new(6.0, 100.0).unwrap();
+        let mut state: u64 = 0x9E37_79B9_7F4A_7C15;
+        let mut uniform = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        let (mut sum_end, mut sum_mid, mut count) = (0.0, 0.0, 0.0);
+        let mut scratch = Vec::new();
+        for _ in 0..400 {
+            let mut x: Vec<f64> = (0..300)
+                .map(|_| {
+                    let (u1, u2) = (uniform(), uniform());
+                    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+                })
+                .collect();
+            f.apply(&mut x, &mut scratch);
+            sum_end += x[0] * x[0] + x[299] * x[299];
+            sum_mid += x[150] * x[150] * 2.0;
+            count += 2.0;
+        }
+        let (rms_end, rms_mid) = ((sum_end / count).sqrt(), (sum_mid / count).sqrt());
+        assert!(rms_end < 1.1, "end RMS {rms_end} (interior {rms_mid})");
+        assert!(rms_mid < 0.45, "interior RMS {rms_mid}");
     }
 
     #[test]

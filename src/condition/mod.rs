@@ -28,7 +28,7 @@
 //! **The analysis clock.** `t_k = t_start + k / rate`, `rate` = [`ConditionOptions::rate`] or
 //! the marker rate (1 / median sample interval), else the first plate's, else the poses'.
 //! The clock's phase follows the first sample of the channel that sets the default rate
-//! (markers, else plates, else poses), so at the default rate markers are copied, not
+//! (markers, else poses, else plates), so at the default rate markers are copied, not
 //! interpolated. It spans the interval where *all* channels present (markers, every plate,
 //! poses) have samples: `t_start` is the first clock instant at or after the latest first
 //! sample, and the clock ends at or before the earliest last sample. A marker missing at a
@@ -514,10 +514,12 @@ pub fn condition(rec: &Recording, opts: &ConditionOptions) -> Result<Conditioned
     if let Some(m) = &rec.markers {
         channels.push((&m.topic, &m.times));
     }
-    for p in &rec.plates {
+    // Kinematics set the default clock (markers, else poses), plates only when alone: the
+    // analysis runs at the rate of the motion, and plates are filtered and decimated onto it.
+    if let Some(p) = &rec.poses {
         channels.push((&p.topic, &p.times));
     }
-    if let Some(p) = &rec.poses {
+    for p in &rec.plates {
         channels.push((&p.topic, &p.times));
     }
     let Some(&(_, ref_times)) = channels.first() else {

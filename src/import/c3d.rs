@@ -511,6 +511,7 @@ fn plate(ctx: &PlateContext, i: usize) -> std::result::Result<PlateOut, String> 
         origin: sensor,
         rotation: UnitQuaternion::from_rotation_matrix(&rot),
         corners,
+        segment: None,
     };
     Ok((force, moment, geom, notes))
 }

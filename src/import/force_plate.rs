@@ -77,6 +77,7 @@ pub fn virtual_plate(
             Vector3::new(x0, y0, height),
             Vector3::new(x1, y0, height),
         ],
+        segment: None,
     }
 }
 

@@ -810,5 +810,6 @@ fn parse_plate(path: &Path, map: &BTreeMap<String, String>) -> Result<PlateGeome
         origin: Vector3::new(o[0], o[1], o[2]),
         rotation: UnitQuaternion::from_quaternion(q),
         corners: [corner(0), corner(1), corner(2), corner(3)],
+        segment: map.get("segment").map(|s| s.trim().to_string()),
     })
 }

@@ -51,6 +51,42 @@ schema!(
     "bodyload.ConditionedWrenches",
     "output/bodyload.ConditionedWrenches.schema.json"
 );
+schema!(
+    JOINT_ANGLES,
+    JOINT_ANGLES_SCHEMA,
+    "bodyload.JointAngles",
+    "output/bodyload.JointAngles.schema.json"
+);
+schema!(
+    JOINT_FORCES,
+    JOINT_FORCES_SCHEMA,
+    "bodyload.JointForces",
+    "output/bodyload.JointForces.schema.json"
+);
+schema!(
+    JOINT_TORQUES,
+    JOINT_TORQUES_SCHEMA,
+    "bodyload.JointTorques",
+    "output/bodyload.JointTorques.schema.json"
+);
+schema!(
+    JOINT_AXIS_TORQUES,
+    JOINT_AXIS_TORQUES_SCHEMA,
+    "bodyload.JointAxisTorques",
+    "output/bodyload.JointAxisTorques.schema.json"
+);
+schema!(
+    PLATE_LOADS,
+    PLATE_LOADS_SCHEMA,
+    "bodyload.PlateLoads",
+    "output/bodyload.PlateLoads.schema.json"
+);
+schema!(
+    DYNAMICS_QUALITY,
+    DYNAMICS_QUALITY_SCHEMA,
+    "bodyload.DynamicsQuality",
+    "output/bodyload.DynamicsQuality.schema.json"
+);
 // Metadata records (the schema describes the record's key/value map).
 schema!(
     SUBJECT,
@@ -97,6 +133,36 @@ pub const ALL: &[(&str, &str, &str)] = &[
         CONDITIONED_WRENCHES,
         "output/bodyload.ConditionedWrenches.schema.json",
         CONDITIONED_WRENCHES_SCHEMA,
+    ),
+    (
+        JOINT_ANGLES,
+        "output/bodyload.JointAngles.schema.json",
+        JOINT_ANGLES_SCHEMA,
+    ),
+    (
+        JOINT_FORCES,
+        "output/bodyload.JointForces.schema.json",
+        JOINT_FORCES_SCHEMA,
+    ),
+    (
+        JOINT_TORQUES,
+        "output/bodyload.JointTorques.schema.json",
+        JOINT_TORQUES_SCHEMA,
+    ),
+    (
+        JOINT_AXIS_TORQUES,
+        "output/bodyload.JointAxisTorques.schema.json",
+        JOINT_AXIS_TORQUES_SCHEMA,
+    ),
+    (
+        PLATE_LOADS,
+        "output/bodyload.PlateLoads.schema.json",
+        PLATE_LOADS_SCHEMA,
+    ),
+    (
+        DYNAMICS_QUALITY,
+        "output/bodyload.DynamicsQuality.schema.json",
+        DYNAMICS_QUALITY_SCHEMA,
     ),
     (
         SUBJECT,

@@ -382,7 +382,7 @@ pub fn write_recording(
     for g in &rec.plate_geometry {
         let q = g.rotation.quaternion();
         let arr = |v: &nalgebra::Vector3<f64>| json!([v.x, v.y, v.z]);
-        let map = BTreeMap::from([
+        let mut map = BTreeMap::from([
             ("plate".to_string(), g.plate.clone()),
             ("origin".to_string(), arr(&g.origin).to_string()),
             (
@@ -394,6 +394,9 @@ pub fn write_recording(
                 Value::Array(g.corners.iter().map(arr).collect()).to_string(),
             ),
         ]);
+        if let Some(seg) = &g.segment {
+            map.insert("segment".to_string(), seg.clone());
+        }
         w.add_metadata(schema::FORCE_PLATE, map)?;
     }
     for (name, map) in extra_metadata {

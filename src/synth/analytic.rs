@@ -99,6 +99,7 @@ pub fn plate_geometry() -> Vec<PlateGeometry> {
                     c + Vector3::new(-0.3, -0.2, 0.0),
                     c + Vector3::new(0.3, -0.2, 0.0),
                 ],
+                segment: None,
             }
         })
         .collect()

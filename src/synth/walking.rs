@@ -489,12 +489,13 @@ fn angular(th: &[f64; 3], thd: &[f64; 3], thdd: &[f64; 3]) -> (Vector3<f64>, Vec
 
 /// Two long plates, one per lane: right `FP_R` over y ∈ [−0.5, 0], left `FP_L` over
 /// y ∈ [0, 0.5], x ∈ [x0, x1], top surface z = 0, origin 40 mm below the surface centre,
-/// C3D-like frames (z down, turned 180° about x).
+/// C3D-like frames (z down, turned 180° about x). Like the belts of a split-belt instrumented
+/// treadmill, each lane carries one foot, so each plate names the foot it is fixed to.
 fn lane_plates(x0: f64, x1: f64) -> Vec<PlateGeometry> {
     let rot = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI);
-    [("FP_R", -0.5, 0.0), ("FP_L", 0.0, 0.5)]
+    [("FP_R", -0.5, 0.0, "foot_r"), ("FP_L", 0.0, 0.5, "foot_l")]
         .iter()
-        .map(|&(id, y0, y1)| {
+        .map(|&(id, y0, y1, foot)| {
             let c = Vector3::new((x0 + x1) / 2.0, (y0 + y1) / 2.0, 0.0);
             PlateGeometry {
                 plate: id.into(),
@@ -506,6 +507,7 @@ fn lane_plates(x0: f64, x1: f64) -> Vec<PlateGeometry> {
                     Vector3::new(x0, y0, 0.0),
                     Vector3::new(x1, y0, 0.0),
                 ],
+                segment: Some(foot.into()),
             }
         })
         .collect()

@@ -70,6 +70,7 @@ pub fn sample_recording() -> Recording {
                 Vector3::new(0.4, 0.6, 0.0),
                 Vector3::new(0.0, 0.6, 0.0),
             ],
+            segment: Some("foot_r".into()),
         }],
         subject: Some(Subject {
             stature: 1.78,
