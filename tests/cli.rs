@@ -108,23 +108,20 @@ fn non_mcap_input_is_rejected() {
     assert_eq!(left.len(), 1, "only the input remains: {left:?}");
 }
 
-/// Determinism (issue 2 item 8): the same input and options give the same bytes.
+/// Determinism (issue 2 item 8): the same input and options give the same bytes. (The
+/// provenance records the command line, so both runs use the same output path.)
 #[test]
 fn process_is_deterministic() {
     let dir = tempfile::tempdir().unwrap();
     let input = synth(dir.path(), "in.mcap", "analytic", "2");
-    let a = dir.path().join("a.mcap");
-    let b = dir.path().join("b.mcap");
-    for out in [&a, &b] {
-        let o = bodyload(&[
-            "process",
-            input.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-        ]);
+    let out = dir.path().join("out.mcap");
+    let mut runs = Vec::new();
+    for _ in 0..2 {
+        let o = bodyload(&["process", input.to_str().unwrap(), "-o", out.to_str().unwrap()]);
         assert!(o.status.success(), "{}", stderr(&o));
+        runs.push(std::fs::read(&out).unwrap());
     }
-    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    assert!(runs[0] == runs[1], "two runs gave different bytes");
 }
 
 /// `inspect --json` on a process output lists the conditioned channels with their schemas,
