@@ -26,11 +26,14 @@
 pub mod channels;
 pub mod condition;
 pub mod dynamics;
+pub mod energy;
 pub mod error;
 pub mod io;
 pub mod model;
+pub mod muscle;
 pub mod pipeline;
 pub mod recording;
+pub mod recruitment;
 pub mod synth;
 
 pub use error::{Error, Result, Warning};

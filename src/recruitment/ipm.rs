@@ -1,0 +1,381 @@
+//! The dedicated solver: primal–dual interior point (Mehrotra predictor–corrector) in the
+//! normalised force space `y = (F − c)/(a + b) ∈ [0, 1]` (see the module notes of
+//! [`super`]). Variables `y` (active muscles), bound multipliers `zl, zu`, torque multipliers
+//! `λ`; the reserve is eliminated exactly as `r = λ/(2w)`. The objective is scaled by
+//! `κ = 1/max C_m` (an optimum-preserving constant) so that its numbers are O(1).
+//!
+//! Newton system per iteration, with `D_m = max(φ''_m, 0) + zl_m/y_m + zu_m/(1 − y_m)`:
+//! `(Σ_m a_m a_mᵀ / D_m + I/(2w)) Δλ = −r_p + Σ_m a_m h_m / D_m`, `Δy_m = (a_mᵀΔλ − h_m)/D_m`,
+//! a `d×d` Cholesky in the workspace; `a_m` is muscle m's column of `R·diag(a + b)`.
+
+use super::{cost_coeffs, RecruitmentProblem, Solution, SolveOptions, Workspace};
+use crate::muscle::FAST_EXPONENT as BETA;
+
+/// Fraction to the boundary.
+const TAU_FTB: f64 = 0.995;
+/// Muscles whose active range `a + b` is below this fraction of the group's largest cannot
+/// act this frame (e.g. `k(ξ) = 0`): they stay at `q = 0`.
+const INACTIVE: f64 = 1e-12;
+
+/// `q` with `α q + (1 − α) q^β = y` by Newton's method: the left side is convex and
+/// increasing, so from any start one step lands right of the root and the iteration then
+/// decreases monotonically to it (quadratically).
+#[inline]
+pub(super) fn q_of_y(y: f64, alpha: f64, guess: f64) -> f64 {
+    if y <= 0.0 {
+        return 0.0;
+    }
+    if y >= 1.0 {
+        return 1.0;
+    }
+    if alpha >= 1.0 {
+        return y;
+    }
+    if alpha <= 0.0 {
+        return (y.ln() / BETA).exp();
+    }
+    let mut q = if guess > 0.0 && guess <= 1.0 {
+        guess
+    } else {
+        (y / alpha).min(1.0)
+    };
+    for _ in 0..60 {
+        let qb1 = ((BETA - 1.0) * q.ln()).exp();
+        let g = alpha * q + (1.0 - alpha) * q * qb1 - y;
+        let gp = alpha + (1.0 - alpha) * BETA * qb1;
+        let mut qn = q - g / gp;
+        if qn <= 0.0 {
+            qn = 0.5 * q;
+        }
+        let qn = qn.min(1.0);
+        let done = (qn - q).abs() <= 1e-15 * qn;
+        q = qn;
+        if done {
+            break;
+        }
+    }
+    q
+}
+
+/// `(φ'(y), φ''(y))` at `q = q(y) > 0` for cost `cp q^p` (module notes of [`super`]).
+#[inline]
+fn derivs(q: f64, alpha: f64, cp: f64, p: f64) -> (f64, f64) {
+    let q = q.max(1e-300);
+    let lnq = q.ln();
+    let qb1 = ((BETA - 1.0) * lnq).exp();
+    let qp1 = ((p - 1.0) * lnq).exp();
+    let yp = alpha + (1.0 - alpha) * BETA * qb1;
+    let d1 = cp * p * qp1 / yp;
+    let d2 = cp * p * (qp1 / q) * ((p - 1.0) * alpha + (1.0 - alpha) * BETA * (p - BETA) * qb1)
+        / (yp * yp * yp);
+    (d1, d2)
+}
+
+/// In-place Cholesky of the `d×d` row-major SPD matrix `a` (lower triangle used and
+/// overwritten). False when a pivot is not positive.
+fn cholesky(a: &mut [f64], d: usize) -> bool {
+    for j in 0..d {
+        let mut s = a[j * d + j];
+        for k in 0..j {
+            s -= a[j * d + k] * a[j * d + k];
+        }
+        if !(s > 0.0 && s.is_finite()) {
+            return false;
+        }
+        let l = s.sqrt();
+        a[j * d + j] = l;
+        for i in j + 1..d {
+            let mut t = a[i * d + j];
+            for k in 0..j {
+                t -= a[i * d + k] * a[j * d + k];
+            }
+            a[i * d + j] = t / l;
+        }
+    }
+    true
+}
+
+/// Solve `L Lᵀ x = b` in place in `b`.
+fn chol_solve(l: &[f64], d: usize, b: &mut [f64]) {
+    for i in 0..d {
+        let mut t = b[i];
+        for k in 0..i {
+            t -= l[i * d + k] * b[k];
+        }
+        b[i] = t / l[i * d + i];
+    }
+    for i in (0..d).rev() {
+        let mut t = b[i];
+        for k in i + 1..d {
+            t -= l[k * d + i] * b[k];
+        }
+        b[i] = t / l[i * d + i];
+    }
+}
+
+/// Solve with the factor in `ws.chol` for right-hand sides `h` (per active muscle) and the
+/// primal residual: fills `ws.dlam` and `out_dy`.
+fn newton_direction(ws: &mut Workspace, na: usize, d: usize, out_dy: &mut [f64]) {
+    for j in 0..d {
+        ws.rhs[j] = -ws.rp[j];
+    }
+    for k in 0..na {
+        let f = ws.h[k] / ws.dd[k];
+        let col = &ws.acols[k * d..(k + 1) * d];
+        for j in 0..d {
+            ws.rhs[j] += col[j] * f;
+        }
+    }
+    ws.dlam[..d].copy_from_slice(&ws.rhs[..d]);
+    chol_solve(&ws.chol, d, &mut ws.dlam[..d]);
+    for k in 0..na {
+        let col = &ws.acols[k * d..(k + 1) * d];
+        let mut t = 0.0;
+        for j in 0..d {
+            t += col[j] * ws.dlam[j];
+        }
+        out_dy[k] = (t - ws.h[k]) / ws.dd[k];
+    }
+}
+
+/// Largest step in (0, 1] keeping `v + α dv ≥ 0` for all entries.
+#[inline]
+fn max_step(v: &[f64], dv: &[f64], mut alpha: f64) -> f64 {
+    for (x, dx) in v.iter().zip(dv) {
+        if *dx < 0.0 {
+            alpha = alpha.min(-x / dx);
+        }
+    }
+    alpha
+}
+
+fn max_step_y(y: &[f64], dy: &[f64], mut alpha: f64) -> f64 {
+    for (x, dx) in y.iter().zip(dy) {
+        if *dx < 0.0 {
+            alpha = alpha.min(-x / dx);
+        } else if *dx > 0.0 {
+            alpha = alpha.min((1.0 - x) / dx);
+        }
+    }
+    alpha
+}
+
+/// Returns (iterations, converged); writes q, λ (unscaled), reserve into `sol`.
+pub(super) fn solve(
+    pr: &RecruitmentProblem,
+    opts: &SolveOptions,
+    ws: &mut Workspace,
+    sol: &mut Solution,
+    warm: bool,
+) -> (u32, bool) {
+    let n = pr.n_muscles();
+    let d = pr.n_dof;
+    ws.ensure(n, d);
+    let umax = pr
+        .force_fns
+        .iter()
+        .fold(0.0f64, |m, f| m.max(f.active_range()));
+    let mut cmax = 0.0f64;
+    for m in 0..n {
+        let u = pr.force_fns[m].active_range();
+        if u > 0.0 && u > INACTIVE * umax {
+            ws.active.push(m);
+            cmax = cmax.max(cost_coeffs(pr.so_ratio[m]).0);
+        } else {
+            sol.q[m] = 0.0;
+        }
+    }
+    let na = ws.active.len();
+    // τ' = τ − R c: what the active forces must give.
+    for j in 0..d {
+        let rc: f64 = (0..n)
+            .map(|m| pr.moment_arms[m * d + j] * pr.force_fns[m].c)
+            .sum();
+        ws.tau[j] = pr.torques[j] - rc;
+    }
+    if na == 0 {
+        // Nothing can act: the reserves carry everything; r = τ', λ = 2 w r.
+        for j in 0..d {
+            sol.reserve[j] = ws.tau[j];
+            sol.lambda[j] = 2.0 * pr.reserve_weight * ws.tau[j];
+        }
+        return (0, true);
+    }
+    let kappa = 1.0 / cmax;
+    let inv2w = 1.0 / (2.0 * kappa * pr.reserve_weight);
+    for (k, &m) in ws.active.iter().enumerate() {
+        let f = pr.force_fns[m];
+        let u = f.active_range();
+        let (c, p) = cost_coeffs(pr.so_ratio[m]);
+        ws.cp[k] = kappa * c;
+        ws.pw[k] = p;
+        ws.alpha[k] = f.a / u;
+        for j in 0..d {
+            ws.acols[k * d + j] = pr.moment_arms[m * d + j] * u;
+        }
+    }
+    let scale_p = pr.torques.iter().fold(1.0f64, |m, t| m.max(t.abs()));
+    let tol = opts.tolerance;
+
+    // Starting point.
+    let delta = if warm { 1e-3 } else { 0.5 };
+    for (k, &m) in ws.active.iter().enumerate() {
+        let (q0, y0) = if warm {
+            let q = sol.q[m].clamp(0.0, 1.0);
+            let a = ws.alpha[k];
+            (q, a * q + (1.0 - a) * q.powf(BETA))
+        } else {
+            (0.0, 0.5)
+        };
+        ws.y[k] = y0.clamp(delta, 1.0 - delta);
+        ws.qa[k] = if q0 > 0.0 { q0 } else { -1.0 };
+    }
+    for j in 0..d {
+        ws.lam[j] = if warm { kappa * sol.lambda[j] } else { 0.0 };
+    }
+    let mut scale_d = 1e-12f64;
+    for k in 0..na {
+        ws.qa[k] = q_of_y(ws.y[k], ws.alpha[k], ws.qa[k]);
+        let (g1, _) = derivs(ws.qa[k], ws.alpha[k], ws.cp[k], ws.pw[k]);
+        let col = &ws.acols[k * d..(k + 1) * d];
+        let at: f64 = (0..d).map(|j| col[j] * ws.lam[j]).sum();
+        ws.rd[k] = g1 - at;
+        scale_d = scale_d.max(g1.abs()).max(at.abs());
+    }
+    let mu0 = if warm { 1e-4 * scale_d } else { 1.0 };
+    for k in 0..na {
+        let s = ws.rd[k];
+        ws.zl[k] = s.max(0.0) + mu0 / ws.y[k];
+        ws.zu[k] = (-s).max(0.0) + mu0 / (1.0 - ws.y[k]);
+    }
+
+    let mut converged = false;
+    let mut it = 0u32;
+    while it < opts.max_iterations {
+        // Residuals at the current point.
+        let mut scale_d = 1e-12f64;
+        let mut rd_max = 0.0f64;
+        let mut comp = 0.0;
+        for k in 0..na {
+            ws.qa[k] = q_of_y(ws.y[k], ws.alpha[k], ws.qa[k]);
+            let (g1, g2) = derivs(ws.qa[k], ws.alpha[k], ws.cp[k], ws.pw[k]);
+            ws.g1[k] = g1;
+            ws.g2[k] = g2;
+            let col = &ws.acols[k * d..(k + 1) * d];
+            let at: f64 = (0..d).map(|j| col[j] * ws.lam[j]).sum();
+            ws.rd[k] = g1 - at - ws.zl[k] + ws.zu[k];
+            scale_d = scale_d.max(g1.abs()).max(at.abs());
+            rd_max = rd_max.max(ws.rd[k].abs());
+            comp += ws.y[k] * ws.zl[k] + (1.0 - ws.y[k]) * ws.zu[k];
+        }
+        let mu = comp / (2 * na) as f64;
+        let mut rp_max = 0.0f64;
+        for j in 0..d {
+            ws.rp[j] = ws.lam[j] * inv2w - ws.tau[j];
+        }
+        for k in 0..na {
+            let col = &ws.acols[k * d..(k + 1) * d];
+            for j in 0..d {
+                ws.rp[j] += col[j] * ws.y[k];
+            }
+        }
+        for j in 0..d {
+            rp_max = rp_max.max(ws.rp[j].abs());
+        }
+        if !(mu.is_finite() && rd_max.is_finite() && rp_max.is_finite()) {
+            break;
+        }
+        if rp_max <= tol * scale_p && rd_max <= tol * scale_d && mu <= 1e-3 * tol * scale_d {
+            converged = true;
+            break;
+        }
+        it += 1;
+        // Schur complement M = Σ a aᵀ/D + I/(2w).
+        for v in ws.chol[..d * d].iter_mut() {
+            *v = 0.0;
+        }
+        for k in 0..na {
+            let y = ws.y[k];
+            ws.dd[k] = ws.g2[k].max(0.0) + ws.zl[k] / y + ws.zu[k] / (1.0 - y);
+            let inv = 1.0 / ws.dd[k];
+            let col = &ws.acols[k * d..(k + 1) * d];
+            for i in 0..d {
+                let ci = col[i] * inv;
+                if ci == 0.0 {
+                    continue;
+                }
+                let row = &mut ws.chol[i * d..i * d + i + 1];
+                for (jj, r) in row.iter_mut().enumerate() {
+                    *r += ci * col[jj];
+                }
+            }
+        }
+        for j in 0..d {
+            ws.chol[j * d + j] += inv2w;
+        }
+        if !cholesky(&mut ws.chol[..d * d], d) {
+            break;
+        }
+        // Predictor (affine scaling): ρl = −y zl, ρu = −(1−y) zu → h = rd + zl − zu.
+        for k in 0..na {
+            ws.h[k] = ws.rd[k] + ws.zl[k] - ws.zu[k];
+        }
+        let mut dya = std::mem::take(&mut ws.dya);
+        newton_direction(ws, na, d, &mut dya);
+        for k in 0..na {
+            let y = ws.y[k];
+            ws.dzla[k] = (-y * ws.zl[k] - ws.zl[k] * dya[k]) / y;
+            ws.dzua[k] = (-(1.0 - y) * ws.zu[k] + ws.zu[k] * dya[k]) / (1.0 - y);
+        }
+        let a_aff = max_step_y(&ws.y[..na], &dya[..na], 1.0);
+        let a_aff = max_step(&ws.zl[..na], &ws.dzla[..na], a_aff);
+        let a_aff = max_step(&ws.zu[..na], &ws.dzua[..na], a_aff);
+        let mut comp_aff = 0.0;
+        for k in 0..na {
+            let y = ws.y[k] + a_aff * dya[k];
+            comp_aff +=
+                y * (ws.zl[k] + a_aff * ws.dzla[k]) + (1.0 - y) * (ws.zu[k] + a_aff * ws.dzua[k]);
+        }
+        let mu_aff = comp_aff / (2 * na) as f64;
+        let sigma = (mu_aff / mu).clamp(0.0, 1.0).powi(3);
+        let smu = sigma * mu;
+        // Corrector: ρl = σμ − y zl − Δy_a Δzl_a, ρu = σμ − (1−y) zu + Δy_a Δzu_a.
+        for k in 0..na {
+            let y = ws.y[k];
+            let rl = smu - y * ws.zl[k] - dya[k] * ws.dzla[k];
+            let ru = smu - (1.0 - y) * ws.zu[k] + dya[k] * ws.dzua[k];
+            ws.dzl[k] = rl; // stash ρ
+            ws.dzu[k] = ru;
+            ws.h[k] = ws.rd[k] - rl / y + ru / (1.0 - y);
+        }
+        let mut dy = std::mem::take(&mut ws.dy);
+        newton_direction(ws, na, d, &mut dy);
+        for k in 0..na {
+            let y = ws.y[k];
+            ws.dzl[k] = (ws.dzl[k] - ws.zl[k] * dy[k]) / y;
+            ws.dzu[k] = (ws.dzu[k] + ws.zu[k] * dy[k]) / (1.0 - y);
+        }
+        let a_max = max_step_y(&ws.y[..na], &dy[..na], f64::INFINITY);
+        let a_max = max_step(&ws.zl[..na], &ws.dzl[..na], a_max);
+        let a_max = max_step(&ws.zu[..na], &ws.dzu[..na], a_max);
+        let step = (TAU_FTB * a_max).min(1.0);
+        for k in 0..na {
+            ws.y[k] += step * dy[k];
+            ws.zl[k] += step * ws.dzl[k];
+            ws.zu[k] += step * ws.dzu[k];
+        }
+        for j in 0..d {
+            ws.lam[j] += step * ws.dlam[j];
+        }
+        ws.dya = dya;
+        ws.dy = dy;
+    }
+    for (k, &m) in ws.active.iter().enumerate() {
+        sol.q[m] = q_of_y(ws.y[k], ws.alpha[k], ws.qa[k]);
+    }
+    for j in 0..d {
+        sol.lambda[j] = ws.lam[j] / kappa;
+        sol.reserve[j] = sol.lambda[j] / (2.0 * pr.reserve_weight); // r = λ/(2w)
+    }
+    (it, converged)
+}
