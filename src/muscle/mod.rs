@@ -515,27 +515,49 @@ impl MuscleState {
     }
 
     /// A consistent isometric state (velocity 0) carrying active state `q` at `ΔL^MT`:
-    /// iterate tension ← F(q | state), state ← Eq. 17–20(tension) to a fixed point. The
-    /// map is a contraction for physiological data (tendon and SE compliance are small next
-    /// to the force–length slope); 50 sweeps or a change below 1e-12 m stop it.
+    /// the tension `x` with `F(q | lengths(x)) = x`, where `lengths(x)` are Eq. 17–20 for
+    /// tension `x` and CE force `x/cos ᾱ − F^PE`. The residual `F(q | lengths(x)) − x` is
+    /// ≥ 0 at `x = 0` and < 0 for large `x` (a stretched tendon shortens the fibre, which only
+    /// lowers the force), so bisection on `x` finds a root to 1e-12 relative (plain fixed-point
+    /// sweeps oscillate for short-fibred, long-tendoned muscles such as the soleus).
     pub fn isometric(p: &MuscleParams, delta_l_mt: f64, q: f64) -> Self {
-        let mut s = MuscleState {
-            l_m: p.fibre_length + delta_l_mt / p.pennation.cos(),
-            l_se: p.se_slack,
-            l_ce: p.fibre_length + delta_l_mt / p.pennation.cos() - p.se_slack,
-            q,
-            ..Default::default()
+        let q = q.clamp(0.0, 1.0);
+        let cos = p.pennation.cos();
+        let at = |x: f64| {
+            let mut s = MuscleState {
+                q,
+                ..Default::default()
+            };
+            // Passive force at the fibre length this tension gives (Eq. 17–18).
+            let l_m = (p.fibre_length + (delta_l_mt - tendon_stretch(p, x)) / cos)
+                .max(MIN_LENGTH_FRACTION * p.fibre_length);
+            let f_pe = parallel_elastic_force(p, l_m).max(0.0);
+            let f_ce = (x / cos - f_pe).max(0.0);
+            s.set_lengths(p, delta_l_mt, x, f_ce);
+            let r = s.tension(p, q) - x;
+            (s, r)
         };
-        for _ in 0..50 {
-            let f_t = s.tension(p, q);
-            let f_ce = s.contractile_force(p, q);
-            let old = s.l_ce;
-            s.set_lengths(p, delta_l_mt, f_t, f_ce);
-            if (s.l_ce - old).abs() < 1e-12 {
+        let (s0, r0) = at(0.0);
+        if r0 <= 0.0 {
+            return s0;
+        }
+        let mut hi = 2.0 * (p.max_ce_force() * 2.0 * cos + r0);
+        while at(hi).1 >= 0.0 && hi < 1e12 {
+            hi *= 2.0;
+        }
+        let mut lo = 0.0;
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if at(mid).1 > 0.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+            if hi - lo <= 1e-12 * hi {
                 break;
             }
         }
-        s.q = q;
+        let (mut s, _) = at(0.5 * (lo + hi));
         s.l_ce_dot = 0.0;
         s
     }
