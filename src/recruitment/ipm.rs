@@ -22,25 +22,37 @@ const INACTIVE: f64 = 1e-12;
 /// decreases monotonically to it (quadratically).
 #[inline]
 pub(super) fn q_of_y(y: f64, alpha: f64, guess: f64) -> f64 {
+    q_of_y_full(y, alpha, guess).0
+}
+
+/// As [`q_of_y`], also returning `ln q` and `q^(β−1)` of the last Newton iterate (equal to
+/// those of the root to ~1e-15 relative), so the derivatives need only one more `exp`.
+#[inline]
+fn q_of_y_full(y: f64, alpha: f64, guess: f64) -> (f64, f64, f64) {
+    let with_logs = |q: f64| {
+        let l = q.ln();
+        (q, l, ((BETA - 1.0) * l).exp())
+    };
     if y <= 0.0 {
-        return 0.0;
+        return (0.0, f64::NEG_INFINITY, 0.0);
     }
     if y >= 1.0 {
-        return 1.0;
+        return (1.0, 0.0, 1.0);
     }
     if alpha >= 1.0 {
-        return y;
+        return with_logs(y);
     }
     if alpha <= 0.0 {
-        return (y.ln() / BETA).exp();
+        return with_logs((y.ln() / BETA).exp());
     }
     let mut q = if guess > 0.0 && guess <= 1.0 {
         guess
     } else {
         (y / alpha).min(1.0)
     };
+    let mut lnq = q.ln();
+    let mut qb1 = ((BETA - 1.0) * lnq).exp();
     for _ in 0..60 {
-        let qb1 = ((BETA - 1.0) * q.ln()).exp();
         let g = alpha * q + (1.0 - alpha) * q * qb1 - y;
         let gp = alpha + (1.0 - alpha) * BETA * qb1;
         let mut qn = q - g / gp;
@@ -48,27 +60,36 @@ pub(super) fn q_of_y(y: f64, alpha: f64, guess: f64) -> f64 {
             qn = 0.5 * q;
         }
         let qn = qn.min(1.0);
-        let done = (qn - q).abs() <= 1e-15 * qn;
+        let done = (qn - q).abs() <= 1e-14 * qn;
         q = qn;
         if done {
             break;
         }
+        lnq = q.ln();
+        qb1 = ((BETA - 1.0) * lnq).exp();
     }
-    q
+    (q, lnq, qb1)
 }
 
-/// `(φ'(y), φ''(y))` at `q = q(y) > 0` for cost `cp q^p` (module notes of [`super`]).
+/// `(φ'(y), φ''(y))` at `q = q(y) > 0` for cost `cp q^p` (module notes of [`super`]), given
+/// `ln q` and `q^(β−1)`.
 #[inline]
-fn derivs(q: f64, alpha: f64, cp: f64, p: f64) -> (f64, f64) {
+fn derivs_logs(q: f64, lnq: f64, qb1: f64, alpha: f64, cp: f64, p: f64) -> (f64, f64) {
     let q = q.max(1e-300);
-    let lnq = q.ln();
-    let qb1 = ((BETA - 1.0) * lnq).exp();
+    let lnq = lnq.max(-690.0);
     let qp1 = ((p - 1.0) * lnq).exp();
     let yp = alpha + (1.0 - alpha) * BETA * qb1;
     let d1 = cp * p * qp1 / yp;
     let d2 = cp * p * (qp1 / q) * ((p - 1.0) * alpha + (1.0 - alpha) * BETA * (p - BETA) * qb1)
         / (yp * yp * yp);
     (d1, d2)
+}
+
+#[inline]
+fn derivs(q: f64, alpha: f64, cp: f64, p: f64) -> (f64, f64) {
+    let q = q.max(1e-300);
+    let lnq = q.ln();
+    derivs_logs(q, lnq, ((BETA - 1.0) * lnq).exp(), alpha, cp, p)
 }
 
 /// In-place Cholesky of the `d×d` row-major SPD matrix `a` (lower triangle used and
@@ -257,8 +278,9 @@ pub(super) fn solve(
         let mut rd_max = 0.0f64;
         let mut comp = 0.0;
         for k in 0..na {
-            ws.qa[k] = q_of_y(ws.y[k], ws.alpha[k], ws.qa[k]);
-            let (g1, g2) = derivs(ws.qa[k], ws.alpha[k], ws.cp[k], ws.pw[k]);
+            let (q, lnq, qb1) = q_of_y_full(ws.y[k], ws.alpha[k], ws.qa[k]);
+            ws.qa[k] = q;
+            let (g1, g2) = derivs_logs(q, lnq, qb1, ws.alpha[k], ws.cp[k], ws.pw[k]);
             ws.g1[k] = g1;
             ws.g2[k] = g2;
             let col = &ws.acols[k * d..(k + 1) * d];
