@@ -239,7 +239,7 @@ pub(super) fn solve(
     let tol = opts.tolerance;
 
     // Starting point.
-    let delta = if warm { 1e-3 } else { 0.5 };
+    let delta = if warm { 1e-6 } else { 0.5 };
     for (k, &m) in ws.active.iter().enumerate() {
         let (q0, y0) = if warm {
             let q = sol.q[m].clamp(0.0, 1.0);
@@ -263,7 +263,7 @@ pub(super) fn solve(
         ws.rd[k] = g1 - at;
         scale_d = scale_d.max(g1.abs()).max(at.abs());
     }
-    let mu0 = if warm { 1e-4 * scale_d } else { 1.0 };
+    let mu0 = if warm { 1e-8 * scale_d } else { 1.0 };
     for k in 0..na {
         let s = ws.rd[k];
         ws.zl[k] = s.max(0.0) + mu0 / ws.y[k];
@@ -281,6 +281,7 @@ pub(super) fn solve(
             let (q, lnq, qb1) = q_of_y_full(ws.y[k], ws.alpha[k], ws.qa[k]);
             ws.qa[k] = q;
             let (g1, g2) = derivs_logs(q, lnq, qb1, ws.alpha[k], ws.cp[k], ws.pw[k]);
+            ws.yp[k] = ws.alpha[k] + (1.0 - ws.alpha[k]) * BETA * qb1; // Y'(q)
             ws.g1[k] = g1;
             ws.g2[k] = g2;
             let col = &ws.acols[k * d..(k + 1) * d];
@@ -382,6 +383,13 @@ pub(super) fn solve(
         let a_max = max_step(&ws.zu[..na], &ws.dzu[..na], a_max);
         let step = (TAU_FTB * a_max).min(1.0);
         for k in 0..na {
+            // First-order prediction of q(y + Δy) as the Newton start of the next q(y).
+            if ws.qa[k] > 0.0 && ws.yp[k] > 0.0 {
+                let qp = ws.qa[k] + step * dy[k] / ws.yp[k];
+                if qp > 0.0 && qp <= 1.0 {
+                    ws.qa[k] = qp;
+                }
+            }
             ws.y[k] += step * dy[k];
             ws.zl[k] += step * ws.dzl[k];
             ws.zu[k] += step * ws.dzu[k];

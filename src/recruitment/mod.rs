@@ -284,9 +284,12 @@ impl KktReport {
 /// Cost coefficient and exponent `(C, p)` of `1/T = C q^p` (Eq. 21, 23).
 #[inline]
 fn cost_coeffs(so_percent: f64) -> (f64, f64) {
-    let (b1, b2) = endurance_coeffs(so_percent);
-    let p = -b2;
-    ((100.0f64).powf(p) / b1, p)
+    let p = 0.25 + 0.036 * so_percent; // −b2 of Eq. 21
+                                       // 100^p / b1 = exp(p ln 100 − 3.48 − 0.169 R_SO): one exp instead of pow and exp.
+    (
+        (p * std::f64::consts::LN_10 * 2.0 - 3.48 - 0.169 * so_percent).exp(),
+        p,
+    )
 }
 
 /// The KKT conditions of the recruitment problem at `(q, reserve, lambda)` (see
@@ -312,7 +315,7 @@ pub fn kkt_residual(
     let grad = |m: usize| {
         let (c, p) = cost_coeffs(problem.so_ratio[m]);
         let g = if q[m] > 0.0 {
-            c * p * q[m].powf(p - 1.0)
+            c * p * ((p - 1.0) * q[m].ln()).exp()
         } else if p > 1.0 {
             0.0
         } else {
@@ -381,6 +384,7 @@ pub struct Workspace {
     zl: Vec<f64>,
     zu: Vec<f64>,
     qa: Vec<f64>,
+    yp: Vec<f64>,
     g1: Vec<f64>,
     g2: Vec<f64>,
     dd: Vec<f64>,
@@ -416,6 +420,7 @@ impl Workspace {
             &mut self.zl,
             &mut self.zu,
             &mut self.qa,
+            &mut self.yp,
             &mut self.g1,
             &mut self.g2,
             &mut self.dd,
