@@ -7,6 +7,11 @@
 //! Newton system per iteration, with `D_m = max(φ''_m, 0) + zl_m/y_m + zu_m/(1 − y_m)`:
 //! `(Σ_m a_m a_mᵀ / D_m + I/(2w)) Δλ = −r_p + Σ_m a_m h_m / D_m`, `Δy_m = (a_mᵀΔλ − h_m)/D_m`,
 //! a `d×d` Cholesky in the workspace; `a_m` is muscle m's column of `R·diag(a + b)`.
+//!
+//! Warm start: the previous frame's `y` pushed 1e-6 inside the box, its `λ`, and bound
+//! multipliers from the dual residual plus `μ0/y` with `μ0 = 1e-8 ·` the gradient scale
+//! (tuned on the 44-muscle trajectory test: 5.5 iterations per frame warm vs 13.5 cold).
+//! Stop: `|r_p|∞ ≤ tol·max(|τ|∞, 1)`, `|r_d|∞ ≤ tol·scale`, `μ ≤ 1e-3·tol·scale`.
 
 use super::{cost_coeffs, RecruitmentProblem, Solution, SolveOptions, Workspace};
 use crate::muscle::FAST_EXPONENT as BETA;

@@ -49,7 +49,9 @@
 //!   allocation in the hot loop). `q(y)` by a monotone Newton iteration per muscle.
 //!   Non-convex muscles (`p ≤ 1.54`): the Hessian is safeguarded as `max(φ'', 0)` (the barrier
 //!   terms keep `D_m > 0`), so the steps are descent steps for the convexified model; the
-//!   result is a KKT point (checked and reported), not a certified global minimum.
+//!   result is a KKT point (checked and reported), not a certified global minimum. Without a
+//!   merit function it can stall on such groups; it then gets 40 iterations and hands over
+//!   to the SQP (`Solution::solver_used` says so).
 //! * [`Solver::SqpClarabel`]: sequential quadratic programming in `q` — each subproblem the QP
 //!   with the linearised torque balance and the bounds, solved by `clarabel`; Hessian the
 //!   Lagrangian's diagonal `g'' − (Rᵀλ)_m F''`, safeguarded positive; an ℓ1 merit line search.
@@ -211,7 +213,8 @@ pub enum Status {
     ReserveUsed,
     /// Iteration limit: the best iterate, with its `kkt_residual`.
     MaxIterations,
-    /// Numerical failure: `q` is the warm start (or 0) and `reserve` closes the balance.
+    /// Numerical failure (a non-finite iterate): `q` is the last iterate clamped to [0, 1]
+    /// (non-finite entries 0), `λ = 0`, and `reserve` closes the balance.
     Failed,
 }
 
@@ -303,14 +306,27 @@ pub fn kkt_residual(
     let d = problem.n_dof;
     let n = problem.n_muscles();
     let scale_p = problem.torques.iter().fold(1.0f64, |m, t| m.max(t.abs()));
-    let mut primal = 0.0f64;
+    // Torque balance: each tension evaluated once, accumulated per DOF (stack buffer for the
+    // usual d ≤ 32, so the hot path does not allocate).
+    let mut stack = [0.0f64; 32];
+    let mut heap = Vec::new();
+    let acc: &mut [f64] = if d <= 32 {
+        &mut stack[..d]
+    } else {
+        heap.resize(d, 0.0);
+        &mut heap[..]
+    };
     for j in 0..d {
-        let mut s = reserve[j] - problem.torques[j];
-        for m in 0..n {
-            s += problem.moment_arms[m * d + j] * problem.force_fns[m].eval(q[m]);
-        }
-        primal = primal.max(s.abs() / scale_p);
+        acc[j] = reserve[j] - problem.torques[j];
     }
+    for m in 0..n {
+        let f = problem.force_fns[m].eval(q[m]);
+        let col = &problem.moment_arms[m * d..(m + 1) * d];
+        for j in 0..d {
+            acc[j] += col[j] * f;
+        }
+    }
+    let primal = acc.iter().fold(0.0f64, |m, s| m.max(s.abs() / scale_p));
     // Two passes (scale, then residual) so that nothing is allocated.
     let grad = |m: usize| {
         let (c, p) = cost_coeffs(problem.so_ratio[m]);

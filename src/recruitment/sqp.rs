@@ -6,8 +6,12 @@
 //! diagonal Hessian, safeguarded so the QP is convex; `g''` evaluated at `max(q, 1e-8)`
 //! because it is 0 or ∞ at `q = 0`). Step by backtracking on the ℓ1 merit
 //! `J'(q) + w|r|² + ν ‖R F(q) + r − τ‖₁`, ν above the largest multiplier. Multipliers `λ` from
-//! the QP (clarabel's `Px + q + Aᵀz = 0` gives `λ = −z` on the equality rows). Stops when the
-//! KKT residual of [`super::kkt_residual`] is below the tolerance.
+//! the QP (clarabel's `Px + q + Aᵀz = 0` gives `λ = −z` on the equality rows); a full step
+//! that halves the KKT residual is accepted even when the merit rises (Maratos effect).
+//! Stops when the KKT residual of [`super::kkt_residual`] is below max(tol, 1e-8), or when it
+//! is ≤ 1e-6 and has not halved in 5 iterations (clarabel's accuracy, ~1e-12, limits it).
+//! Known weakness: on some groups with non-convex muscles it stalls (reported as
+//! `MaxIterations` with the residual), and on ~6 % of the bench's frames it ends above 1e-6.
 
 use super::{cost_coeffs, kkt_residual, RecruitmentProblem, Solution, SolveOptions};
 use crate::muscle::FAST_EXPONENT as BETA;
