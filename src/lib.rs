@@ -26,13 +26,16 @@
 pub mod channels;
 pub mod condition;
 pub mod dynamics;
+pub mod energy;
 pub mod error;
 pub mod import;
 pub mod io;
 pub mod kinematics;
 pub mod model;
+pub mod muscle;
 pub mod pipeline;
 pub mod recording;
+pub mod recruitment;
 pub mod synth;
 
 pub use error::{Error, Result, Warning};
