@@ -27,6 +27,7 @@ pub mod channels;
 pub mod condition;
 pub mod dynamics;
 pub mod error;
+pub mod geometry;
 pub mod io;
 pub mod kinematics;
 pub mod model;

@@ -149,10 +149,12 @@ fn bad_references_are_errors() {
         .expect_err("unknown table")
         .to_string();
     assert!(e.contains("muscles"), "{e}");
-    // The reserved sections are accepted and kept.
-    let text = format!("{STANDARD_MODEL}\n[[muscle]]\nname = \"soleus_r\"\n");
-    let d = parse_model(&text, "m.toml").expect("muscle section accepted");
-    assert_eq!(d.muscle.len(), 1);
+    // A muscle entry is checked: one without its parameters is an error naming the field.
+    let text = format!("{STANDARD_MODEL}\n[[muscle]]\nname = \"soleus_x\"\n");
+    let e = parse_model(&text, "m.toml")
+        .expect_err("incomplete muscle")
+        .to_string();
+    assert!(e.contains("missing field"), "{e}");
 }
 
 /// The schema describes the format: it is valid JSON, and every top-level table and every
@@ -175,6 +177,7 @@ fn schema_covers_the_standard_model() {
         ("landmark", "landmark"),
         ("deleva", "deleva_row"),
         ("variant", "variant"),
+        ("muscle", "muscle"),
     ] {
         let known = &schema["$defs"][def]["properties"];
         for item in doc[table].as_array().expect("array") {

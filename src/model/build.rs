@@ -513,14 +513,61 @@ pub fn build(data: &ModelData, subject: &Subject, variant: &Variant) -> Result<M
         .map(|b| format!("{b:02x}"))
         .collect();
 
-    Ok(Model {
+    let mut model = Model {
         variant: name,
         segments,
         joints,
         gravity: Vector3::new(0.0, 0.0, -STANDARD_GRAVITY),
         data_hash,
         standing_root: std[root].pose,
-    })
+        muscles: Vec::new(),
+    };
+
+    // Muscles (§2.2–2.3): points normalised by each standard segment's point length.
+    let mut point_length = Vec::with_capacity(std.len());
+    for (s, def) in std.iter().zip(&data.segment) {
+        point_length.push(match &def.point_length {
+            Some([a, b]) => {
+                let (a, b) = (
+                    landmarks[a.get_ref().as_str()],
+                    landmarks[b.get_ref().as_str()],
+                );
+                (a - b).norm()
+            }
+            None => s.length,
+        });
+    }
+    let names: Vec<String> = std.iter().map(|s| s.name.clone()).collect();
+    let poses: Vec<Isometry3<f64>> = std.iter().map(|s| s.pose).collect();
+    let targets: Vec<usize> = (0..std.len()).map(target).collect();
+    let model_poses = standing_pose(&model);
+    let parents: Vec<Option<usize>> = model.segments.iter().map(|s| s.parent).collect();
+    let joint_of: Vec<Option<usize>> = model.segments.iter().map(|s| s.joint).collect();
+    let centres: Vec<Vector3<f64>> = model
+        .joints
+        .iter()
+        .map(|j| {
+            model_poses[j.parent]
+                .transform_point(&j.in_parent.into())
+                .coords
+        })
+        .collect();
+    model.muscles = super::muscle::build_muscles(
+        &data.muscle,
+        &super::muscle::StandingFrames {
+            names: &names,
+            poses: &poses,
+            point_length: &point_length,
+            target: &targets,
+            model_index: &model_index,
+        },
+        &model_poses,
+        &parents,
+        &joint_of,
+        &centres,
+        variant.sagittal(),
+    );
+    Ok(model)
 }
 
 /// Each segment frame's pose in the lab in the standing posture (feet on the floor z = 0,

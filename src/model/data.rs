@@ -9,11 +9,20 @@ use std::collections::{BTreeMap, HashMap, HashSet};
 use serde::{Deserialize, Serialize};
 use toml::Spanned;
 
+use super::muscle::MuscleDef;
 use crate::recording::Sex;
 use crate::{Error, Result};
 
 /// The standard model's TOML text, embedded in the binary (`bodyload model export` writes it).
-pub const STANDARD_MODEL: &str = include_str!("../../data/standard-model.toml");
+///
+/// It is the body model `data/standard-model.toml` followed by the generated muscle set
+/// `data/muscles.toml` (written by `examples/convert_muscles.rs`; only `[[muscle]]` tables),
+/// so that the export is one editable file.
+pub const STANDARD_MODEL: &str = concat!(
+    include_str!("../../data/standard-model.toml"),
+    "\n",
+    include_str!("../../data/muscles.toml")
+);
 
 /// The name [`parse_model`] callers use as `origin` for the embedded model.
 pub const STANDARD_MODEL_ORIGIN: &str = "<embedded standard model>";
@@ -48,9 +57,9 @@ pub struct ModelData {
     /// Named variant presets.
     #[serde(default)]
     pub variant: Vec<VariantDef>,
-    /// Reserved for the musculoskeletal stage (paper §2.2): kept as written.
+    /// Muscles (paper §2.2, Tables 2–3); see [`super::muscle`].
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub muscle: Vec<toml::Table>,
+    pub muscle: Vec<MuscleDef>,
     /// Reserved for the marker-based kinematics stage: kept as written.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub marker_protocol: Vec<toml::Table>,
@@ -227,6 +236,10 @@ pub struct SegmentDef {
     /// This segment's explicit share of the row; absent = the remainder of the row.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub part: Option<PartDef>,
+    /// Two landmarks whose standing distance normalises this segment's muscle points
+    /// (Table 2); absent = the segment length (`origin`–`axis_to`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub point_length: Option<[Spanned<String>; 2]>,
 }
 
 /// An explicit share of a de Leva row (re-division).
@@ -449,6 +462,13 @@ fn validate(d: &ModelData) -> Result<()> {
         mark(&s.axis_to, "axis_to")?;
         mark(&s.deleva_ends[0], "deleva_ends")?;
         mark(&s.deleva_ends[1], "deleva_ends")?;
+        if let Some([a, b]) = &s.point_length {
+            mark(a, "point_length")?;
+            mark(b, "point_length")?;
+            if a.get_ref() == b.get_ref() {
+                return Err(src.error(a, "point_length", "the two landmarks must differ"));
+            }
+        }
         if !row_ids.contains(s.deleva.get_ref().as_str()) {
             return Err(src.error(
                 &s.deleva,
@@ -590,6 +610,7 @@ fn validate(d: &ModelData) -> Result<()> {
             )));
         }
     }
+    validate_muscles(d, &seg_names)?;
     // Variants name existing segments.
     for v in &d.variant {
         for k in &v.keep {
@@ -613,6 +634,67 @@ fn validate(d: &ModelData) -> Result<()> {
                     format!("renames {old:?}, which the variant does not keep"),
                 ));
             }
+        }
+    }
+    Ok(())
+}
+
+/// Muscle entries: unique names, known segments, at least two points, finite numbers in
+/// their physical ranges.
+fn validate_muscles(d: &ModelData, seg_names: &HashMap<&str, &SegmentDef>) -> Result<()> {
+    let src = &d.source;
+    let mut names = HashSet::new();
+    for m in &d.muscle {
+        let name = m.name.get_ref();
+        if !names.insert(name.as_str()) {
+            return Err(src.error(&m.name, "name", "muscle defined twice"));
+        }
+        if m.path.len() < 2 {
+            return Err(src.error(
+                &m.name,
+                "path",
+                format!("muscle {name:?} needs at least an origin and an insertion"),
+            ));
+        }
+        for p in &m.path {
+            if !seg_names.contains_key(p.segment.get_ref().as_str()) {
+                return Err(src.error(
+                    &p.segment,
+                    "segment",
+                    format!(
+                        "muscle {name:?}: no segment named {:?}",
+                        p.segment.get_ref()
+                    ),
+                ));
+            }
+            if p.at.iter().any(|v| !v.is_finite() || v.abs() > 10.0) {
+                return Err(src.error(&p.segment, "at", format!("muscle {name:?}: a point coordinate is not finite or beyond 10 segment lengths")));
+            }
+        }
+        let bad = |what: &str| src.error(&m.name, "name", format!("muscle {name:?}: {what}"));
+        if !(m.pcsa_mm2.is_finite() && m.pcsa_mm2 > 0.0) {
+            return Err(bad("pcsa_mm2 must be positive"));
+        }
+        let sum: f64 = m.fibre_pct.iter().sum();
+        if m.fibre_pct.iter().any(|v| !v.is_finite() || *v < 0.0) || (sum - 100.0).abs() > 0.5 {
+            return Err(bad(
+                "fibre_pct [SO, FO, FG] must be non-negative and sum to 100",
+            ));
+        }
+        let ratio = |v: f64| v.is_finite() && (0.0..=1.0).contains(&v);
+        if !(ratio(m.fibre_length_ratio)
+            && m.fibre_length_ratio > 0.0
+            && ratio(m.tendon_length_ratio))
+        {
+            return Err(bad(
+                "fibre_length_ratio must be in (0, 1], tendon_length_ratio in [0, 1]",
+            ));
+        }
+        if !(m.pennation_deg.is_finite() && (0.0..60.0).contains(&m.pennation_deg)) {
+            return Err(bad("pennation_deg must be in [0, 60)"));
+        }
+        if !(m.tendon_csa_mm2.is_finite() && m.tendon_csa_mm2 >= 0.0) {
+            return Err(bad("tendon_csa_mm2 must be non-negative"));
         }
     }
     Ok(())

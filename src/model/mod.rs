@@ -32,9 +32,11 @@
 
 pub mod build;
 pub mod data;
+pub mod muscle;
 
 pub use build::{build, standing_pose, Variant};
 pub use data::{parse_model, to_toml, ModelData, STANDARD_MODEL, STANDARD_MODEL_ORIGIN};
+pub use muscle::{ChainGroup, Crossing, Muscle, MuscleDef, MusclePoint, PathPointDef};
 
 use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3};
 use serde::Serialize;
@@ -59,6 +61,8 @@ pub struct Model {
     /// The root segment's frame pose in the lab in the standing posture (feet on the floor
     /// z = 0, facing +x); [`standing_pose`] starts from it. (Added by the model stage.)
     pub standing_root: Isometry3<f64>,
+    /// The muscles this variant keeps (§2.2–2.3), see [`muscle`].
+    pub muscles: Vec<Muscle>,
 }
 
 /// One rigid segment.

@@ -1,0 +1,808 @@
+//! Generates `data/muscles.toml`: the standard muscle set re-expressed in bodyload's segment
+//! frames and normalisation (paper §2.2, Tables 2–3), from the public models in
+//! `../shared/reference/` and the nine muscles of the paper's Tables 2–3.
+//!
+//! Run from the crate root: `cargo run --example convert_muscles > data/muscles.toml`.
+//!
+//! Method (documented again in the generated file's header):
+//! * Source body poses at the source's neutral pose (every coordinate 0), OpenSim ground axes
+//!   (x forward, y up, z right) turned into ours (x forward, y left, z up).
+//! * Per bodyload segment, a similarity maps source points onto the standing posture: anchored
+//!   at the segment's distal joint centre, scaled by the ratio of the distal–proximal joint
+//!   centre distances, turned by the smallest rotation taking the source's joint-to-joint line
+//!   onto ours. Then the point is expressed in the segment frame and divided by the segment's
+//!   point length.
+//! * gait2392's conditional path points are kept when active at the mid-range of their
+//!   coordinate's range; moving path points are fixed at their value at mid-range (splines
+//!   read piecewise-linearly between knots).
+//! * Parameters: PCSA = F_max / σ with σ = Σ R_n λ_n, λ = 0.4, 0.5, 0.6 N/mm² (Eq. 31), so the
+//!   paper's force model gives the source's maximum isometric force; fibre and tendon length
+//!   ratios = optimal fibre length and tendon slack length over the source path length at its
+//!   neutral pose; pennation from the source; tendon CSA = F_max / 32 N/mm² (Zajac 1989,
+//!   tendon stress at F_max), marked estimated; fibre types from fiber_types.csv (% SO; a
+//!   value of exactly 50 means no data and is replaced by a functionally similar muscle's,
+//!   marked estimated), FO:FG = 140:240, the pooled proportion of the paper's Table 3.
+
+use std::collections::HashMap;
+use std::fmt::Write as _;
+
+use bodyload::model::{build, parse_model, standing_pose, Model, Variant};
+use bodyload::recording::{Sex, Subject};
+use nalgebra::{Rotation3, UnitQuaternion, Vector3};
+
+const REF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/reference");
+
+/// λ_n of Eq. 31, N/mm².
+const LAMBDA: [f64; 3] = [0.4, 0.5, 0.6];
+/// Tendon stress at maximum isometric force, N/mm² (Zajac 1989).
+const TENDON_STRESS: f64 = 32.0;
+/// FO share of the non-SO fibres: Table 3's FO sum over FO + FG sum (140 / 380).
+const FO_SHARE: f64 = 140.0 / 380.0;
+
+type V = Vector3<f64>;
+
+/// Source body → (bodyload segment, its similarity map).
+type SegmentMaps = HashMap<String, (String, Map)>;
+
+/// OpenSim ground (x fwd, y up, z right) → ours (x fwd, y left, z up).
+fn to_ours(v: V) -> V {
+    V::new(v.x, -v.z, v.y)
+}
+
+fn parse_v(s: &str) -> V {
+    let n: Vec<f64> = s
+        .split_whitespace()
+        .filter_map(|t| t.parse().ok())
+        .collect();
+    V::new(n[0], n[1], n[2])
+}
+
+fn child<'a>(n: roxmltree::Node<'a, 'a>, tag: &str) -> Option<roxmltree::Node<'a, 'a>> {
+    n.children().find(|c| c.has_tag_name(tag))
+}
+fn text<'a>(n: roxmltree::Node<'a, 'a>, tag: &str) -> Option<&'a str> {
+    child(n, tag).and_then(|c| c.text())
+}
+
+/// A function of one coordinate, evaluated piecewise-linearly for splines.
+fn eval_function(f: roxmltree::Node, x: f64) -> f64 {
+    let nums = |tag: &str| -> Vec<f64> {
+        text(f, tag)
+            .unwrap_or("")
+            .split_whitespace()
+            .filter_map(|t| t.parse().ok())
+            .collect()
+    };
+    match f.tag_name().name() {
+        "Constant" => nums("value").first().copied().unwrap_or(0.0),
+        "LinearFunction" => {
+            let c = nums("coefficients");
+            c[0] * x + c[1]
+        }
+        "SimmSpline" | "NaturalCubicSpline" | "PiecewiseLinearFunction" => {
+            let (xs, ys) = (nums("x"), nums("y"));
+            if x <= xs[0] {
+                return ys[0];
+            }
+            for i in 1..xs.len() {
+                if x <= xs[i] {
+                    let t = (x - xs[i - 1]) / (xs[i] - xs[i - 1]);
+                    return ys[i - 1] + t * (ys[i] - ys[i - 1]);
+                }
+            }
+            *ys.last().unwrap()
+        }
+        "MultiplierFunction" => {
+            let s = nums("scale").first().copied().unwrap_or(1.0);
+            let inner = child(f, "function")
+                .and_then(|c| c.children().find(|n| n.is_element()))
+                .map_or(0.0, |g| eval_function(g, x));
+            s * inner
+        }
+        other => panic!("unsupported OpenSim function {other}"),
+    }
+}
+
+/// An OpenSim model at its neutral pose (all coordinates 0): body poses in ground.
+struct Osim<'a> {
+    doc: &'a roxmltree::Document<'a>,
+    bodies: HashMap<String, (Rotation3<f64>, V)>,
+    ranges: HashMap<String, (f64, f64)>,
+}
+
+fn xyz_rotation(o: V) -> Rotation3<f64> {
+    // OpenSim orientation: body-fixed X-Y-Z.
+    Rotation3::from_axis_angle(&V::x_axis(), o.x)
+        * Rotation3::from_axis_angle(&V::y_axis(), o.y)
+        * Rotation3::from_axis_angle(&V::z_axis(), o.z)
+}
+
+impl<'a> Osim<'a> {
+    fn new(doc: &'a roxmltree::Document<'a>) -> Self {
+        let mut joints = Vec::new();
+        let mut ranges = HashMap::new();
+        for j in doc.descendants().filter(|n| {
+            n.is_element()
+                && n.tag_name().name().ends_with("Joint")
+                && n.parent().is_some_and(|p| p.has_tag_name("objects"))
+        }) {
+            for c in j.descendants().filter(|n| n.has_tag_name("Coordinate")) {
+                let r = parse_range(text(c, "range").unwrap_or("0 0"));
+                ranges.insert(c.attribute("name").unwrap_or("").to_string(), r);
+            }
+            joints.push(j);
+        }
+        let mut bodies: HashMap<String, (Rotation3<f64>, V)> = HashMap::new();
+        bodies.insert("ground".into(), (Rotation3::identity(), V::zeros()));
+        // Resolve joints until every body is placed.
+        for _ in 0..50 {
+            for j in &joints {
+                let frames: HashMap<&str, (String, Rotation3<f64>, V)> = child(*j, "frames")
+                    .map(|f| {
+                        f.children()
+                            .filter(|n| n.has_tag_name("PhysicalOffsetFrame"))
+                            .map(|n| {
+                                let parent = text(n, "socket_parent").unwrap_or("");
+                                let body = parent.rsplit('/').next().unwrap_or("").to_string();
+                                (
+                                    n.attribute("name").unwrap_or(""),
+                                    (
+                                        body,
+                                        xyz_rotation(parse_v(text(n, "orientation").unwrap())),
+                                        parse_v(text(n, "translation").unwrap()),
+                                    ),
+                                )
+                            })
+                            .collect()
+                    })
+                    .unwrap_or_default();
+                let resolve = |s: &str| -> (String, Rotation3<f64>, V) {
+                    let s = s.trim();
+                    if let Some(f) = frames.get(s) {
+                        return f.clone();
+                    }
+                    let body = s.rsplit('/').next().unwrap_or("").to_string();
+                    (body, Rotation3::identity(), V::zeros())
+                };
+                let (pb, pr, pt) = resolve(text(*j, "socket_parent_frame").unwrap_or(""));
+                let (cb, cr, ct) = resolve(text(*j, "socket_child_frame").unwrap_or(""));
+                if bodies.contains_key(&cb) {
+                    continue;
+                }
+                let Some(&(br, bt)) = bodies.get(&pb) else {
+                    continue;
+                };
+                // Spatial transform at coordinate values 0.
+                let (mut jr, mut jt) = (Rotation3::identity(), V::zeros());
+                if let Some(st) = child(*j, "SpatialTransform") {
+                    for ax in st.children().filter(|n| n.has_tag_name("TransformAxis")) {
+                        let axis = parse_v(text(ax, "axis").unwrap()).normalize();
+                        let f = ax
+                            .children()
+                            .find(|n| n.is_element() && n.attribute("name") == Some("function"));
+                        let v = f.map_or(0.0, |f| eval_function(f, 0.0));
+                        let name = ax.attribute("name").unwrap_or("");
+                        if name.starts_with("rotation") {
+                            jr *=
+                                Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), v);
+                        } else {
+                            jt += axis * v;
+                        }
+                    }
+                }
+                // child body pose: B_p ∘ parent_offset ∘ (T, R) ∘ child_offset⁻¹.
+                let r_po = br * pr;
+                let t_po = bt + br * pt;
+                let r_c = r_po * jr;
+                let t_c = t_po + r_po * jt;
+                let r_body = r_c * cr.inverse();
+                let t_body = t_c - r_body * ct;
+                bodies.insert(cb, (r_body, t_body));
+            }
+        }
+        Osim {
+            doc,
+            bodies,
+            ranges,
+        }
+    }
+
+    /// A body-frame point in ground, our axes.
+    fn ground(&self, body: &str, p: V) -> V {
+        let (r, t) = self.bodies[body];
+        to_ours(r * p + t)
+    }
+
+    fn muscle(&self, name: &str) -> Option<roxmltree::Node<'a, 'a>> {
+        self.doc.descendants().find(|n| {
+            n.is_element()
+                && n.attribute("name") == Some(name)
+                && child(*n, "GeometryPath").is_some()
+        })
+    }
+}
+
+fn parse_range(s: &str) -> (f64, f64) {
+    let v: Vec<f64> = s
+        .split_whitespace()
+        .filter_map(|t| t.parse().ok())
+        .collect();
+    (v[0], v[1])
+}
+
+/// A source muscle's points (body, location in the body frame), conditional and moving
+/// points resolved at mid-range, and its parameters.
+struct SrcMuscle {
+    points: Vec<(String, V)>,
+    f_max: f64,
+    l_opt: f64,
+    l_slack: f64,
+    pennation: f64,
+}
+
+fn read_muscle(o: &Osim, name: &str) -> SrcMuscle {
+    let m = o.muscle(name).unwrap_or_else(|| panic!("no muscle {name}"));
+    let set = m
+        .descendants()
+        .find(|n| n.has_tag_name("PathPointSet"))
+        .and_then(|s| child(s, "objects"))
+        .expect("path points");
+    let mid = |coord: &str| {
+        let c = coord.rsplit('/').next().unwrap_or("");
+        let (a, b) = o.ranges.get(c).copied().unwrap_or((0.0, 0.0));
+        0.5 * (a + b)
+    };
+    let mut points = Vec::new();
+    for p in set.children().filter(|n| n.is_element()) {
+        let body = text(p, "socket_parent_frame")
+            .unwrap_or("")
+            .rsplit('/')
+            .next()
+            .unwrap_or("")
+            .to_string();
+        match p.tag_name().name() {
+            "PathPoint" => points.push((body, parse_v(text(p, "location").unwrap()))),
+            "ConditionalPathPoint" => {
+                let x = mid(text(p, "socket_coordinate").unwrap_or(""));
+                let (a, b) = parse_range(text(p, "range").unwrap());
+                if (a..=b).contains(&x) {
+                    points.push((body, parse_v(text(p, "location").unwrap())));
+                }
+            }
+            "MovingPathPoint" => {
+                let mut v = [0.0; 3];
+                for (i, axis) in ["x", "y", "z"].iter().enumerate() {
+                    let x = mid(text(p, &format!("socket_{axis}_coordinate")).unwrap_or(""));
+                    let f = child(p, &format!("{axis}_location"))
+                        .and_then(|l| l.children().find(|n| n.is_element()))
+                        .expect("moving point function");
+                    v[i] = eval_function(f, x);
+                }
+                points.push((body, V::from(v)));
+            }
+            other => panic!("{name}: unsupported path point {other}"),
+        }
+    }
+    let num = |tag: &str| -> f64 { text(m, tag).unwrap().trim().parse().unwrap() };
+    SrcMuscle {
+        points,
+        f_max: num("max_isometric_force"),
+        l_opt: num("optimal_fiber_length"),
+        l_slack: num("tendon_slack_length"),
+        pennation: num("pennation_angle_at_optimal"),
+    }
+}
+
+/// A similarity from source ground (our axes) onto our standing lab, for one segment.
+#[derive(Clone, Copy)]
+struct Map {
+    a_src: V,
+    a: V,
+    s: f64,
+    q: UnitQuaternion<f64>,
+}
+
+impl Map {
+    fn new(a_src: V, b_src: V, a: V, b: V) -> Self {
+        let (ds, d) = (b_src - a_src, b - a);
+        let q = UnitQuaternion::rotation_between(&ds, &d).unwrap_or_else(UnitQuaternion::identity);
+        Map {
+            a_src,
+            a,
+            s: d.norm() / ds.norm(),
+            q,
+        }
+    }
+    fn apply(&self, p: V) -> V {
+        self.a + self.q * (p - self.a_src) * self.s
+    }
+}
+
+/// bodyload's standing posture: segment poses, point lengths, joint centres.
+struct Ours {
+    model: Model,
+    poses: Vec<nalgebra::Isometry3<f64>>,
+    point_length: Vec<f64>,
+}
+
+impl Ours {
+    fn centre(&self, joint: &str) -> V {
+        let j = &self.model.joints[self.model.joint_index(joint).expect("joint")];
+        self.poses[j.parent]
+            .transform_point(&j.in_parent.into())
+            .coords
+    }
+    fn origin(&self, seg: &str) -> V {
+        self.poses[self.model.segment_index(seg).expect("segment")]
+            .translation
+            .vector
+    }
+    /// A lab point at standing → normalised coordinates in segment `seg`.
+    fn local(&self, seg: &str, p: V) -> [f64; 3] {
+        let i = self.model.segment_index(seg).expect("segment");
+        let l = self.poses[i].inverse_transform_point(&p.into()).coords / self.point_length[i];
+        [l.x, l.y, l.z]
+    }
+}
+
+fn fmt3(v: [f64; 3]) -> String {
+    format!("[{:.4}, {:.4}, {:.4}]", v[0], v[1], v[2])
+}
+
+/// One muscle entry to write.
+struct Entry {
+    name: String,
+    side: &'static str,
+    group: &'static str,
+    path: Vec<(String, [f64; 3])>,
+    pcsa: f64,
+    fibre: [f64; 3],
+    fibre_ratio: f64,
+    pennation_deg: f64,
+    tendon_csa: f64,
+    tendon_ratio: f64,
+    source: String,
+    estimated: Vec<String>,
+}
+
+fn write_entry(out: &mut String, e: &Entry) {
+    let _ = writeln!(
+        out,
+        "\n[[muscle]]\nname = \"{}\"\nside = \"{}\"\ngroup = \"{}\"",
+        e.name, e.side, e.group
+    );
+    let _ = writeln!(out, "path = [");
+    for (s, p) in &e.path {
+        let _ = writeln!(out, "  {{ segment = \"{s}\", at = {} }},", fmt3(*p));
+    }
+    let _ = writeln!(out, "]");
+    let _ = writeln!(
+        out,
+        "pcsa_mm2 = {:.1}\nfibre_pct = [{:.1}, {:.1}, {:.1}]\nfibre_length_ratio = {:.4}\npennation_deg = {:.1}\ntendon_csa_mm2 = {:.1}\ntendon_length_ratio = {:.4}\nsource = \"{}\"",
+        e.pcsa, e.fibre[0], e.fibre[1], e.fibre[2], e.fibre_ratio, e.pennation_deg, e.tendon_csa, e.tendon_ratio, e.source
+    );
+    if !e.estimated.is_empty() {
+        let list: Vec<String> = e.estimated.iter().map(|s| format!("\"{s}\"")).collect();
+        let _ = writeln!(out, "estimated = [{}]", list.join(", "));
+    }
+}
+
+/// % SO from fiber_types.csv (first row of the model muscle name), the similar-muscle rule
+/// for "no data" (exactly 50), and the FO/FG split. Returns ([SO, FO, FG], note).
+fn fibre_types(
+    table: &HashMap<String, f64>,
+    name: &str,
+    similar: &[(&str, &str)],
+) -> ([f64; 3], Option<String>) {
+    let mut so = table.get(name).copied();
+    let mut note = None;
+    if so.is_none_or(|v| v == 50.0) {
+        if let Some((_, other)) = similar.iter().find(|(m, _)| *m == name) {
+            if let Some(v) = table.get(*other).copied().filter(|v| *v != 50.0) {
+                so = Some(v);
+                note = Some(format!(
+                    "fibre_pct: no data for {name}; % SO of {other} (functionally similar)"
+                ));
+            }
+        }
+    }
+    let so = match so {
+        Some(v) => v,
+        None => {
+            note = Some(format!("fibre_pct: no data for {name}; 50 % SO"));
+            50.0
+        }
+    };
+    if note.is_none() && so == 50.0 {
+        note = Some(format!(
+            "fibre_pct: fiber_types.csv has no data for {name} (50 = default)"
+        ));
+    }
+    let fo = ((100.0 - so) * FO_SHARE * 10.0).round() / 10.0;
+    let fg = ((100.0 - so - fo) * 10.0).round() / 10.0;
+    ([so, fo, fg], note)
+}
+
+fn main() {
+    let subject = Subject {
+        stature: 1.741,
+        mass: 73.0,
+        sex: Sex::Male,
+    };
+    // The body model alone (the muscle file being generated is not needed).
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/data/standard-model.toml"
+    ))
+    .expect("data/standard-model.toml");
+    let data = parse_model(&text, "data/standard-model.toml").expect("model parses");
+    let model = build(&data, &subject, &Variant::default()).expect("model builds");
+    let poses = standing_pose(&model);
+    let point_length: Vec<f64> = model
+        .segments
+        .iter()
+        .map(|s| {
+            if s.name == "pelvis" {
+                // point_length = MIDH–HJC_r
+                let j = &model.joints[model.joint_index("hip_r").unwrap()];
+                j.in_parent.norm()
+            } else {
+                s.length
+            }
+        })
+        .collect();
+    let ours = Ours {
+        model,
+        poses,
+        point_length,
+    };
+
+    let fib: HashMap<String, f64> = {
+        let t = std::fs::read_to_string(format!("{REF}/tables/fiber_types.csv"))
+            .expect("fiber_types.csv");
+        let mut m = HashMap::new();
+        for line in t.lines().skip(1) {
+            let cols = split_csv(line);
+            if cols.len() > 2 && !cols[1].is_empty() {
+                if let Ok(v) = cols[2].parse::<f64>() {
+                    m.entry(cols[1].clone()).or_insert(v);
+                }
+            }
+        }
+        m
+    };
+
+    let mut out = String::new();
+    out.push_str(HEADER);
+    let mut entries: Vec<Entry> = Vec::new();
+
+    // ---- Paper, Tables 2–3 (right leg; left mirrored) -----------------------------------
+    for side in ["r", "l"] {
+        for (name, replaces, path, p) in paper_muscles() {
+            let _ = replaces;
+            let sign = if side == "r" { 1.0 } else { -1.0 };
+            entries.push(Entry {
+                name: format!("{name}_{side}"),
+                side: if side == "r" { "right" } else { "left" },
+                group: if side == "r" { "right_leg" } else { "left_leg" },
+                path: path
+                    .iter()
+                    .map(|(seg, v)| {
+                        let seg = match *seg {
+                            "Hip" => "pelvis".to_string(),
+                            "Thigh" => format!("thigh_{side}"),
+                            "Calf" => format!("shank_{side}"),
+                            "Foot" => format!("foot_{side}"),
+                            _ => unreachable!(),
+                        };
+                        (seg, [v[0], v[1] * sign, v[2]])
+                    })
+                    .collect(),
+                pcsa: p[0],
+                fibre: [p[1], p[2], p[3]],
+                fibre_ratio: p[4],
+                pennation_deg: p[5],
+                tendon_csa: p[6],
+                tendon_ratio: p[7],
+                source: "hase_yamazaki_1997 Table 2 (path) and Table 3 (parameters), exactly; left side mirrored".into(),
+                estimated: vec![],
+            });
+        }
+    }
+
+    // ---- Legs: gait2392 (Delp 1990) ------------------------------------------------------
+    let g_text = std::fs::read_to_string(format!(
+        "{REF}/models/opensim-models/Models/Gait2392_Simbody/gait2392_thelen2003muscle.osim"
+    ))
+    .expect("gait2392");
+    let g_doc = roxmltree::Document::parse(&g_text).expect("gait2392 xml");
+    let g = Osim::new(&g_doc);
+    let r_text = std::fs::read_to_string(format!(
+        "{REF}/models/opensim-models/Models/Rajagopal/Rajagopal2016.osim"
+    ))
+    .expect("Rajagopal2016");
+    let r_doc = roxmltree::Document::parse(&r_text).expect("Rajagopal xml");
+    let raj = Osim::new(&r_doc);
+    let replaced = [
+        "tib_ant",
+        "soleus",
+        "vas_med",
+        "bifemlh",
+        "rect_fem",
+        "iliacus",
+        "add_long",
+        "glut_med2",
+        "glut_max2",
+    ];
+    let similar = [
+        ("sar", "rect_fem"),
+        ("tfl", "glut_med1"),
+        ("pect", "add_mag1"),
+        ("grac", "add_mag1"),
+        ("add_brev", "add_mag1"),
+        ("add_long", "add_mag1"),
+        ("quad_fem", "glut_max1"),
+        ("gem", "glut_max1"),
+        ("peri", "glut_max1"),
+        ("psoas", "iliacus"),
+        ("iliacus", "iliacus"),
+    ];
+    for side in ["r", "l"] {
+        let leg_maps = |o: &Osim, s: &str, knee_body: &str| -> SegmentMaps {
+            let (ros, sign) = (side, if side == "r" { 1.0 } else { -1.0 });
+            let _ = sign;
+            let hip = o.ground(&format!("femur_{ros}"), V::zeros());
+            let hip_o = o.ground(
+                &format!("femur_{}", if ros == "r" { "l" } else { "r" }),
+                V::zeros(),
+            );
+            let knee = o.ground(knee_body, V::zeros());
+            let ankle = o.ground(&format!("talus_{ros}"), V::zeros());
+            let mtp = o.ground(&format!("toes_{ros}"), V::zeros());
+            let midh = (hip + hip_o) * 0.5;
+            let pelvis = Map::new(
+                midh,
+                hip,
+                ours.origin("pelvis"),
+                ours.centre(&format!("hip_{s}")),
+            );
+            let thigh = Map::new(
+                knee,
+                hip,
+                ours.centre(&format!("knee_{s}")),
+                ours.centre(&format!("hip_{s}")),
+            );
+            let shank = Map::new(
+                ankle,
+                knee,
+                ours.centre(&format!("ankle_{s}")),
+                ours.centre(&format!("knee_{s}")),
+            );
+            let foot = Map::new(
+                mtp,
+                ankle,
+                ours.centre(&format!("mtp_{s}")),
+                ours.centre(&format!("ankle_{s}")),
+            );
+            let mut m = HashMap::new();
+            m.insert("pelvis".to_string(), ("pelvis".to_string(), pelvis));
+            m.insert(format!("femur_{ros}"), (format!("thigh_{s}"), thigh));
+            m.insert(format!("tibia_{ros}"), (format!("shank_{s}"), shank));
+            m.insert(format!("patella_{ros}"), (format!("shank_{s}"), shank));
+            m.insert(format!("talus_{ros}"), (format!("foot_{s}"), foot));
+            m.insert(format!("calcn_{ros}"), (format!("foot_{s}"), foot));
+            m.insert(format!("toes_{ros}"), (format!("toes_{s}"), foot));
+            m
+        };
+        let gmaps = leg_maps(&g, side, &format!("tibia_{side}"));
+        let rmaps = leg_maps(&raj, side, &format!("tibia_{side}"));
+        let mut names: Vec<(String, &Osim, &SegmentMaps, &str)> = Vec::new();
+        for m in g_doc
+            .descendants()
+            .filter(|n| n.has_tag_name("Thelen2003Muscle"))
+        {
+            let n = m.attribute("name").unwrap_or("");
+            if let Some(base) = n.strip_suffix(&format!("_{side}")) {
+                if ["ercspn", "intobl", "extobl"].contains(&base) || replaced.contains(&base) {
+                    continue;
+                }
+                names.push((n.to_string(), &g, &gmaps, "gait2392"));
+            }
+        }
+        names.push((format!("addmagIsch_{side}"), &raj, &rmaps, "rajagopal_2016"));
+        for (n, o, maps, src) in names {
+            let m = read_muscle(o, &n);
+            let base = n.strip_suffix(&format!("_{side}")).unwrap().to_string();
+            let l_src: f64 = m
+                .points
+                .windows(2)
+                .map(|w| (o.ground(&w[1].0, w[1].1) - o.ground(&w[0].0, w[0].1)).norm())
+                .sum();
+            let path: Vec<(String, [f64; 3])> = m
+                .points
+                .iter()
+                .map(|(b, p)| {
+                    let (seg, map) = &maps[b.as_str()];
+                    (seg.clone(), ours.local(seg, map.apply(o.ground(b, *p))))
+                })
+                .collect();
+            let fib_name = if base == "addmagIsch" {
+                "add_mag3".to_string()
+            } else {
+                base.clone()
+            };
+            let (fibre, note) = fibre_types(&fib, &fib_name, &similar);
+            let sigma: f64 = (0..3).map(|i| fibre[i] / 100.0 * LAMBDA[i]).sum();
+            let mut estimated = vec![format!(
+                "tendon_csa_mm2: F_max {:.0} N / {TENDON_STRESS} N/mm² (Zajac 1989)",
+                m.f_max
+            )];
+            if base == "addmagIsch" {
+                estimated.push("fibre_pct: % SO of add_mag3 (same muscle, gait2392 bundle)".into());
+            }
+            estimated.extend(note);
+            entries.push(Entry {
+                name: n.clone(),
+                side: if side == "r" { "right" } else { "left" },
+                group: if side == "r" { "right_leg" } else { "left_leg" },
+                path,
+                pcsa: m.f_max / sigma,
+                fibre,
+                fibre_ratio: m.l_opt / l_src,
+                pennation_deg: m.pennation.to_degrees(),
+                tendon_csa: m.f_max / TENDON_STRESS,
+                tendon_ratio: (m.l_slack / l_src).min(1.0),
+                source: format!(
+                    "{src} {n}: points at the neutral pose (conditional/moving points at mid-range), F_max {:.0} N, optimal fibre {:.4} m, tendon slack {:.4} m, source path {:.4} m",
+                    m.f_max, m.l_opt, m.l_slack, l_src
+                ),
+                estimated,
+            });
+        }
+    }
+
+    for e in &entries {
+        write_entry(&mut out, e);
+    }
+    print!("{out}");
+}
+
+fn split_csv(line: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut cur = String::new();
+    let mut q = false;
+    for c in line.chars() {
+        match c {
+            '"' => q = !q,
+            ',' if !q => out.push(std::mem::take(&mut cur)),
+            _ => cur.push(c),
+        }
+    }
+    out.push(cur);
+    out
+}
+
+type PaperMuscle = (
+    &'static str,
+    &'static str,
+    Vec<(&'static str, [f64; 3])>,
+    [f64; 8],
+);
+
+/// Tables 2 and 3 of the paper, transcribed: (name, the gait2392 muscle it stands for, path,
+/// [PCSA mm², SO, FO, FG %, L^M/L^MT, pennation deg, tendon CSA mm², L^T/L^MT]).
+fn paper_muscles() -> Vec<PaperMuscle> {
+    vec![
+        (
+            "tib_ant",
+            "tib_ant",
+            vec![
+                ("Calf", [0.042, -0.032, 0.832]),
+                ("Foot", [0.111, 0.111, 0.811]),
+                ("Foot", [-0.089, 0.222, 0.489]),
+            ],
+            [1700.0, 70.0, 10.0, 20.0, 0.208, 10.0, 20.0, 0.8],
+        ),
+        (
+            "soleus",
+            "soleus",
+            vec![
+                ("Calf", [-0.116, 0.000, 0.874]),
+                ("Foot", [-0.289, 0.000, 1.289]),
+            ],
+            [18700.0, 75.0, 15.0, 10.0, 0.103, 15.0, 17.0, 0.8],
+        ),
+        (
+            "vas_med",
+            "vas_med",
+            vec![
+                ("Thigh", [-0.036, -0.018, 0.636]),
+                ("Thigh", [0.118, 0.000, 0.136]),
+                ("Thigh", [0.118, 0.000, 0.027]),
+                ("Calf", [0.084, 0.000, 0.937]),
+            ],
+            [6700.0, 50.0, 15.0, 35.0, 0.198, 25.0, 32.0, 0.2],
+        ),
+        (
+            "bifemlh",
+            "bifemlh",
+            vec![
+                ("Hip", [-0.750, -0.750, -0.125]),
+                ("Calf", [-0.116, -0.084, 0.937]),
+            ],
+            [2700.0, 65.0, 10.0, 25.0, 0.146, 15.0, 20.0, 0.45],
+        ),
+        (
+            "rect_fem",
+            "rect_fem",
+            vec![
+                ("Hip", [0.542, -1.375, 0.125]),
+                ("Thigh", [0.118, 0.000, 0.136]),
+                ("Thigh", [0.118, 0.000, 0.027]),
+                ("Calf", [0.084, 0.000, 0.937]),
+            ],
+            [4300.0, 45.0, 15.0, 40.0, 0.102, 15.0, 24.0, 0.4],
+        ),
+        (
+            "iliacus",
+            "iliacus",
+            vec![
+                ("Hip", [0.708, -1.125, 0.708]),
+                ("Hip", [0.667, -1.125, -0.292]),
+                ("Thigh", [-0.036, -0.027, 0.755]),
+            ],
+            [2300.0, 50.0, 20.0, 30.0, 1.000, 0.0, 0.0, 0.0],
+        ),
+        (
+            "add_long",
+            "add_long",
+            vec![
+                ("Hip", [0.500, -0.167, -0.542]),
+                ("Thigh", [-0.027, -0.009, 0.418]),
+            ],
+            [2300.0, 65.0, 15.0, 20.0, 1.000, 0.0, 0.0, 0.0],
+        ),
+        (
+            "glut_med2",
+            "glut_med2",
+            vec![
+                ("Hip", [-0.708, -0.708, -0.750]),
+                ("Thigh", [-0.027, 0.000, 0.418]),
+            ],
+            [2500.0, 50.0, 20.0, 30.0, 0.850, 0.0, 20.0, 0.15],
+        ),
+        (
+            "glut_max2",
+            "glut_max2",
+            vec![
+                ("Hip", [-1.083, -0.375, 0.167]),
+                ("Hip", [-1.167, -1.042, -0.292]),
+                ("Thigh", [-0.091, -0.118, 0.718]),
+            ],
+            [2000.0, 50.0, 20.0, 30.0, 0.900, 0.0, 46.0, 0.1],
+        ),
+    ]
+}
+
+const HEADER: &str = r#"# bodyload standard muscle set — GENERATED by examples/convert_muscles.rs; do not edit by hand
+# (edit the program or a copy of the exported model). Appended to data/standard-model.toml when
+# embedded, so `bodyload model export` writes body and muscles as one file.
+#
+# [[muscle]] (paper §2.2, Tables 2–3): name, side, group (recruitment chain group, §2.5: right_leg,
+# left_leg, right_arm, left_arm, trunk; the neck muscles belong to trunk), path = points in path
+# order, each { segment, at = [x, y, z] } in the segment's frame divided by its point length
+# (segment length; pelvis: MIDH–HJC), Table 3 parameters, source, and estimated = the fields that
+# are estimates, with why.
+# Natural musculotendon length L^MT = the path length at the standing posture; fibre and tendon
+# lengths are the two ratios times it.
+# Conversion (see the program's docs): source neutral pose; per segment a similarity anchored at
+# the distal joint centre, scaled by the ratio of joint-centre distances; gait2392 conditional
+# points kept if active at mid-range of their coordinate, moving points fixed at mid-range;
+# PCSA = F_max / Σ R_n λ_n (λ = 0.4/0.5/0.6 N/mm², Eq. 31); ratios = optimal fibre length and
+# tendon slack length / source path length at its neutral pose; tendon CSA = F_max / 32 N/mm²
+# (Zajac 1989, estimated); % SO from ../shared/reference/tables/fiber_types.csv (50 = no data →
+# a functionally similar muscle's value, marked), FO:FG = 140:240 (pooled Table 3 proportion).
+# Legs: the nine muscles of Tables 2–3 (paper values exactly; they stand for gait2392's tib_ant,
+# soleus, vas_med, bifemlh, rect_fem, iliacus, add_long, glut_med2, glut_max2), the other 34
+# gait2392 leg muscles, and Rajagopal 2016's addmagIsch (ischial adductor magnus) = 44 per leg.
+"#;
