@@ -108,6 +108,8 @@ struct Osim<'a> {
     doc: &'a roxmltree::Document<'a>,
     bodies: HashMap<String, (Rotation3<f64>, V)>,
     ranges: HashMap<String, (f64, f64)>,
+    /// Joint centres (the joint frame's origin) in ground, our axes.
+    centres: HashMap<String, V>,
 }
 
 fn xyz_rotation(o: V) -> Rotation3<f64> {
@@ -118,7 +120,23 @@ fn xyz_rotation(o: V) -> Rotation3<f64> {
 }
 
 impl<'a> Osim<'a> {
-    fn new(doc: &'a roxmltree::Document<'a>) -> Self {
+    /// The model with the coordinates named in `set` at those values, every other
+    /// independent coordinate at 0, and coupled coordinates from their coupler functions.
+    fn new(doc: &'a roxmltree::Document<'a>, set: &[(&str, f64)]) -> Self {
+        let mut values: HashMap<String, f64> =
+            set.iter().map(|(k, v)| (k.to_string(), *v)).collect();
+        for c in doc
+            .descendants()
+            .filter(|n| n.has_tag_name("CoordinateCouplerConstraint"))
+        {
+            let ind = text(c, "independent_coordinate_names").unwrap_or("").trim();
+            let dep = text(c, "dependent_coordinate_name").unwrap_or("").trim();
+            let f = child(c, "coupled_coordinates_function")
+                .and_then(|f| f.children().find(|n| n.is_element()))
+                .expect("coupler function");
+            let x = values.get(ind).copied().unwrap_or(0.0);
+            values.insert(dep.to_string(), eval_function(f, x));
+        }
         let mut joints = Vec::new();
         let mut ranges = HashMap::new();
         for j in doc.descendants().filter(|n| {
@@ -132,6 +150,7 @@ impl<'a> Osim<'a> {
             }
             joints.push(j);
         }
+        let mut centres: HashMap<String, V> = HashMap::new();
         let mut bodies: HashMap<String, (Rotation3<f64>, V)> = HashMap::new();
         bodies.insert("ground".into(), (Rotation3::identity(), V::zeros()));
         // Resolve joints until every body is placed.
@@ -180,7 +199,9 @@ impl<'a> Osim<'a> {
                         let f = ax
                             .children()
                             .find(|n| n.is_element() && n.attribute("name") == Some("function"));
-                        let v = f.map_or(0.0, |f| eval_function(f, 0.0));
+                        let coord = text(ax, "coordinates").unwrap_or("").trim();
+                        let x = values.get(coord).copied().unwrap_or(0.0);
+                        let v = f.map_or(0.0, |f| eval_function(f, x));
                         let name = ax.attribute("name").unwrap_or("");
                         if name.starts_with("rotation") {
                             jr *=
@@ -198,12 +219,14 @@ impl<'a> Osim<'a> {
                 let r_body = r_c * cr.inverse();
                 let t_body = t_c - r_body * ct;
                 bodies.insert(cb, (r_body, t_body));
+                centres.insert(j.attribute("name").unwrap_or("").to_string(), to_ours(t_c));
             }
         }
         Osim {
             doc,
             bodies,
             ranges,
+            centres,
         }
     }
 
@@ -516,13 +539,13 @@ fn main() {
     ))
     .expect("gait2392");
     let g_doc = roxmltree::Document::parse(&g_text).expect("gait2392 xml");
-    let g = Osim::new(&g_doc);
+    let g = Osim::new(&g_doc, &[]);
     let r_text = std::fs::read_to_string(format!(
         "{REF}/models/opensim-models/Models/Rajagopal/Rajagopal2016.osim"
     ))
     .expect("Rajagopal2016");
     let r_doc = roxmltree::Document::parse(&r_text).expect("Rajagopal xml");
-    let raj = Osim::new(&r_doc);
+    let raj = Osim::new(&r_doc, &[]);
     let replaced = [
         "tib_ant",
         "soleus",
@@ -661,10 +684,354 @@ fn main() {
         }
     }
 
+    let ctx = Ctx {
+        ours: &ours,
+        fib: &fib,
+        similar: &[
+            ("stern_mast", "TrapeziusClavicle_S"),
+            ("scalenus_ant", "TrapeziusClavicle_S"),
+            ("long_col_c1thx", "TrapeziusClavicle_S"),
+            ("splen_cap_sklthx", "TrapeziusClavicle_S"),
+            ("semi_cap_sklthx", "TrapeziusClavicle_S"),
+            ("trap_cl", "TrapeziusClavicle_S"),
+        ],
+    };
+
+    // ---- Neck: HYOID_1.2 (Mortensen, Vasavada & Merryweather 2018) ------------------------
+    {
+        let t = std::fs::read_to_string(format!(
+            "{REF}/models/myoconverter_Neck6D/HYOID_1.2_ScaledStrenght_UpdatedInertia.osim"
+        ))
+        .expect("HYOID");
+        let doc = roxmltree::Document::parse(&t).expect("HYOID xml");
+        let o = Osim::new(&doc, &[]);
+        let c7 = o.centres["auxt1jnt"];
+        let c0 = o.centres["aux1jnt"];
+        let (cerv, hnj) = (ours.centre("neck_lower"), ours.centre("neck_upper"));
+        let neck = Map::new(c7, c0, cerv, hnj);
+        // Trunk-side and head points: the neck's scale, no rotation, anchored at the joint
+        // they hang from (C7/T1 for the trunk, skull–C1 for the head).
+        let trunk = Map {
+            a_src: c7,
+            a: cerv,
+            s: neck.s,
+            q: UnitQuaternion::identity(),
+        };
+        let head = Map {
+            a_src: c0,
+            a: hnj,
+            s: neck.s,
+            q: UnitQuaternion::identity(),
+        };
+        let mut maps = SegmentMaps::new();
+        for b in [
+            "spine",
+            "ribcage",
+            "rscapula",
+            "rclavicle",
+            "lscapula",
+            "lclavicle",
+        ] {
+            maps.insert(b.into(), ("upper_trunk".into(), trunk));
+        }
+        for b in [
+            "cerv7", "cerv6", "cerv5", "cerv4", "cerv3", "cerv2", "cerv1",
+        ] {
+            maps.insert(b.into(), ("neck".into(), neck));
+        }
+        for b in ["skull", "jaw"] {
+            maps.insert(b.into(), ("head".into(), head));
+        }
+        for (src_name, ours_name) in [
+            ("stern_mast", "sternocleidomastoid"),
+            ("scalenus_ant", "scalenus_anterior"),
+            ("long_col_c1thx", "longus_colli"),
+            ("splen_cap_sklthx", "splenius_capitis"),
+            ("semi_cap_sklthx", "semispinalis_capitis"),
+            ("trap_cl", "trapezius_upper"),
+        ] {
+            for (suffix, src_suffix, side) in [("r", "", "right"), ("l", "_L", "left")] {
+                let mut e = convert(
+                    &ctx,
+                    &o,
+                    &format!("{src_name}{src_suffix}"),
+                    &format!("{ours_name}_{suffix}"),
+                    src_name,
+                    &maps,
+                    false,
+                    side,
+                    "trunk",
+                    "hyoid_neck",
+                );
+                e.estimated.push("fibre_pct: no neck data in fiber_types.csv; % SO of the clavicular trapezius (Johnson et al. 1973), the nearest neck-shoulder muscle with data".into());
+                e.estimated.retain(|s| !s.starts_with("fibre_pct: no data"));
+                entries.push(e);
+            }
+        }
+    }
+
+    // ---- Arms: MoBL-ARMS (Saul et al. 2015; Holzbaur et al. 2005 geometry) --------------
+    {
+        let t = std::fs::read_to_string(format!("{REF}/models/biobuddy/MOBL_ARMS_41.osim"))
+            .expect("MOBL_ARMS_41");
+        let doc = roxmltree::Document::parse(&t).expect("MoBL xml");
+        // Arm hanging (shoulder elevation 0), elbow extended, forearm in neutral rotation
+        // (pro_sup 0: radius points frozen there), wrist neutral; shoulder girdle from the
+        // model's own rhythm couplers at that elevation.
+        let o = Osim::new(&doc, &[]);
+        let (sjc, ejc, wjc) = (
+            o.centres["shoulder2"],
+            o.centres["elbow"],
+            o.centres["radiocarpal"],
+        );
+        let upper = Map::new(ejc, sjc, ours.centre("elbow_r"), ours.centre("shoulder_r"));
+        let fore = Map::new(wjc, ejc, ours.centre("wrist_r"), ours.centre("elbow_r"));
+        let trunk = Map {
+            a_src: sjc,
+            a: ours.centre("shoulder_r"),
+            s: upper.s,
+            q: UnitQuaternion::identity(),
+        };
+        let hand = Map {
+            a_src: wjc,
+            a: ours.centre("wrist_r"),
+            s: fore.s,
+            q: fore.q,
+        };
+        let mut maps = SegmentMaps::new();
+        for b in ["thorax", "clavicle", "clavphant", "scapula", "scapphant"] {
+            maps.insert(b.into(), ("upper_trunk".into(), trunk));
+        }
+        for b in ["humphant", "humphant1", "humerus"] {
+            maps.insert(b.into(), ("upper_arm_r".into(), upper));
+        }
+        for b in ["ulna", "radius"] {
+            maps.insert(b.into(), ("forearm_r".into(), fore));
+        }
+        for b in ["proximal_row", "hand"] {
+            maps.insert(b.into(), ("hand_r".into(), hand));
+        }
+        let arm = [
+            ("DELT1", "DeltoideusClavicle_A"),
+            ("DELT2", "DeltoideusScapula_M"),
+            ("DELT3", "DeltoideusScapula_P"),
+            ("SUPSP", "Supraspinatus_A"),
+            ("INFSP", "Infraspinatus_I"),
+            ("SUBSC", "Subscapularis_M"),
+            ("TMAJ", "TeresMajor"),
+            ("PECM2", "PectoralisMajorThorax_M"),
+            ("LAT2", "LatissimusDorsi_M"),
+            ("CORB", "Coracobrachialis"),
+            ("TRIlong", "TRI_long"),
+            ("TRIlat", "TRI_lat"),
+            ("TRImed", "TRI_med"),
+            ("BIClong", "BIC_long"),
+            ("BICshort", "BIC_brevis"),
+            ("BRA", "BRA"),
+            ("BRD", "BRD"),
+            ("PT", "PT"),
+            ("FCR", "FCR"),
+            ("ECRL", "ECRL"),
+        ];
+        let arm_ctx = Ctx {
+            ours: &ours,
+            fib: &fib,
+            similar: &[
+                ("BRD", "BRA"),
+                ("PT", "BIC_brevis"),
+                ("FCR", "BIC_brevis"),
+                ("ECRL", "TRI_lat"),
+            ],
+        };
+        for (mirror, suffix, side, group) in [
+            (false, "r", "right", "right_arm"),
+            (true, "l", "left", "left_arm"),
+        ] {
+            for (src_name, fib_name) in arm {
+                let mut e = convert(
+                    &arm_ctx,
+                    &o,
+                    src_name,
+                    &format!("{src_name}_{suffix}"),
+                    fib_name,
+                    &maps,
+                    mirror,
+                    side,
+                    group,
+                    "mobl_arms",
+                );
+                if fib_name == "BRA" {
+                    e.estimated.push("fibre_pct: the table's BRA value is itself set from biceps/triceps (no data)".into());
+                }
+                entries.push(e);
+            }
+        }
+    }
+
+    // ---- Trunk: the cyclist full-body model (Wilkinson; Christophy 2012 / Raabe lumbar) --
+    {
+        let t = std::fs::read_to_string(format!(
+            "{REF}/models/fullBodyMuscleActuated/cyclistFullBodyMuscle.osim"
+        ))
+        .expect("cyclist");
+        let doc = roxmltree::Document::parse(&t).expect("cyclist xml");
+        let o = Osim::new(&doc, &[]);
+        let midh = (o.centres["hip_r"] + o.centres["hip_l"]) * 0.5;
+        let c7 = o.centres["T1_head_neck"];
+        let (our_midh, our_cerv) = (ours.origin("pelvis"), ours.centre("neck_lower"));
+        // One similarity for the whole trunk: anchored at mid-hip, scaled by the mid-hip to
+        // C7/T1 height, no rotation.
+        let map = Map {
+            a_src: midh,
+            a: our_midh,
+            s: (our_cerv.z - our_midh.z) / (c7.z - midh.z),
+            q: UnitQuaternion::identity(),
+        };
+        let mut maps = SegmentMaps::new();
+        for b in ["pelvis", "sacrum"] {
+            maps.insert(b.into(), ("pelvis".into(), map));
+        }
+        for b in o.bodies.keys() {
+            if b.starts_with("lumbar")
+                || b.starts_with("thoracic")
+                || b.starts_with("rib")
+                || b.starts_with("Abd")
+                || b == "sternum"
+            {
+                maps.insert(b.clone(), ("trunk_by_height".into(), map));
+            }
+        }
+        let trunk: [(&str, &str, &str, &str); 8] = [
+            ("rect_abd", "rectus_abdominis", "extobl", "fibre_pct: no data for rectus abdominis; % SO of the external oblique (U16), the adjacent abdominal muscle"),
+            ("E0_R9", "external_oblique", "extobl", ""),
+            ("IO3", "internal_oblique", "intobl", ""),
+            ("IL_R10", "iliocostalis", "ercspn", "fibre_pct: % SO of the lumped erector spinae (U16)"),
+            ("LTpT_T8", "longissimus_thoracis", "ercspn", "fibre_pct: % SO of the lumped erector spinae (U16)"),
+            ("LTpL_L2", "longissimus_lumborum", "ercspn", "fibre_pct: % SO of the lumped erector spinae (U16)"),
+            ("MF_m2t_3", "multifidus", "ercspn", "fibre_pct: no data for multifidus; % SO of the lumped erector spinae (U16)"),
+            ("QL_post_I_2-L3", "quadratus_lumborum", "ercspn", "fibre_pct: no data for quadratus lumborum; % SO of the lumped erector spinae (U16)"),
+        ];
+        for (suffix, side) in [("r", "right"), ("l", "left")] {
+            for (src_name, ours_name, fib_name, note) in trunk {
+                let mut e = convert(
+                    &ctx,
+                    &o,
+                    &format!("{src_name}_{suffix}"),
+                    &format!("{ours_name}_{suffix}"),
+                    fib_name,
+                    &maps,
+                    false,
+                    side,
+                    "trunk",
+                    "cyclist_full_body",
+                );
+                if !note.is_empty() {
+                    e.estimated.push(note.into());
+                }
+                e.estimated.push("path: one representative fascicle of the source's group; vertebra, rib and abdomen points assigned to the trunk part at their level (pelvis below the lumbar joint, lower trunk up to the thoracolumbar joint, upper trunk above)".into());
+                entries.push(e);
+            }
+        }
+    }
+
     for e in &entries {
         write_entry(&mut out, e);
     }
     print!("{out}");
+}
+
+/// Everything `convert` needs besides the muscle.
+struct Ctx<'a> {
+    ours: &'a Ours,
+    fib: &'a HashMap<String, f64>,
+    similar: &'a [(&'a str, &'a str)],
+}
+
+/// Convert one source muscle: points through the segment maps (left side: mirrored, i.e.
+/// source points of the right side with y negated when `mirror`), parameters per the rules.
+#[allow(clippy::too_many_arguments)]
+fn convert(
+    ctx: &Ctx,
+    o: &Osim,
+    src_name: &str,
+    our_name: &str,
+    fib_name: &str,
+    maps: &SegmentMaps,
+    mirror: bool,
+    side: &'static str,
+    group: &'static str,
+    src: &str,
+) -> Entry {
+    let m = read_muscle(o, src_name);
+    let l_src: f64 = m
+        .points
+        .windows(2)
+        .map(|w| (o.ground(&w[1].0, w[1].1) - o.ground(&w[0].0, w[0].1)).norm())
+        .sum();
+    let path: Vec<(String, [f64; 3])> = m
+        .points
+        .iter()
+        .map(|(b, p)| {
+            let (seg, map) = maps
+                .get(b.as_str())
+                .unwrap_or_else(|| panic!("{src_name}: no map for body {b}"));
+            let mut lab = map.apply(o.ground(b, *p));
+            if mirror {
+                lab.y = -lab.y;
+            }
+            let seg = if seg == "trunk_by_height" {
+                // A point of the spine, ribs or abdomen belongs to the trunk part at its level.
+                if lab.z < ctx.ours.centre("lumbar").z {
+                    "pelvis".to_string()
+                } else if lab.z < ctx.ours.centre("thoracolumbar").z {
+                    "lower_trunk".to_string()
+                } else {
+                    "upper_trunk".to_string()
+                }
+            } else if mirror {
+                mirror_name(seg)
+            } else {
+                seg.clone()
+            };
+            let at = ctx.ours.local(&seg, lab);
+            (seg, at)
+        })
+        .collect();
+    let (fibre, note) = fibre_types(ctx.fib, fib_name, ctx.similar);
+    let sigma: f64 = (0..3).map(|i| fibre[i] / 100.0 * LAMBDA[i]).sum();
+    let mut estimated = vec![format!(
+        "tendon_csa_mm2: F_max {:.0} N / {TENDON_STRESS} N/mm² (Zajac 1989)",
+        m.f_max
+    )];
+    estimated.extend(note);
+    if mirror {
+        estimated.push("path: mirrored from the source's right side".into());
+    }
+    Entry {
+        name: our_name.to_string(),
+        side,
+        group,
+        path,
+        pcsa: m.f_max / sigma,
+        fibre,
+        fibre_ratio: (m.l_opt / l_src).min(1.0),
+        pennation_deg: m.pennation.to_degrees(),
+        tendon_csa: m.f_max / TENDON_STRESS,
+        tendon_ratio: (m.l_slack / l_src).min(1.0),
+        source: format!(
+            "{src} {src_name}: points at the neutral pose (conditional/moving points at mid-range), F_max {:.0} N, optimal fibre {:.4} m, tendon slack {:.4} m, source path {:.4} m",
+            m.f_max, m.l_opt, m.l_slack, l_src
+        ),
+        estimated,
+    }
+}
+
+fn mirror_name(seg: &str) -> String {
+    if let Some(b) = seg.strip_suffix("_r") {
+        format!("{b}_l")
+    } else {
+        seg.to_string()
+    }
 }
 
 fn split_csv(line: &str) -> Vec<String> {

@@ -155,7 +155,8 @@ fn tables_2_and_3_exact() {
     assert!((rf.points[0].local - nalgebra::Vector3::new(0.542, -1.375, 0.125) * l).norm() < 1e-12);
 }
 
-/// Counts (paper §2.2): 44 muscles per leg in the whole-body model; 40 per leg in `gait`,
+/// Counts (paper §2.2): 44 muscles per leg, 20 per arm, 16 trunk and 12 neck (trunk group,
+/// attached to the neck or head) in the whole-body model, 156 in all; 40 per leg in `gait`,
 /// where the toes merge into the feet and the four muscles inserting on the toes (ext_dig,
 /// ext_hal, flex_dig, flex_hal) go with them (§2.3).
 #[test]
@@ -164,6 +165,23 @@ fn counts_per_region_and_variant() {
     let wb = model("whole-body");
     assert_eq!(count(&wb, ChainGroup::RightLeg), 44);
     assert_eq!(count(&wb, ChainGroup::LeftLeg), 44);
+    assert_eq!(count(&wb, ChainGroup::RightArm), 20);
+    assert_eq!(count(&wb, ChainGroup::LeftArm), 20);
+    let neck = |m: &Model| {
+        m.muscles
+            .iter()
+            .filter(|x| {
+                x.group == ChainGroup::Trunk
+                    && x.standard_segments
+                        .iter()
+                        .any(|s| s == "neck" || s == "head")
+            })
+            .count()
+    };
+    assert_eq!(neck(&wb), 12);
+    assert_eq!(count(&wb, ChainGroup::Trunk) - neck(&wb), 16);
+    assert_eq!(wb.muscles.len(), 156);
+    assert_eq!(data().muscle.len(), 156);
     let gait = model("gait");
     assert_eq!(count(&gait, ChainGroup::RightLeg), 40);
     assert_eq!(count(&gait, ChainGroup::LeftLeg), 40);
