@@ -284,4 +284,60 @@ impl Model {
         }
         out
     }
+
+    /// A table of the muscles (`model show --muscles`): name, chain group, joints crossed,
+    /// musculotendon length at the standing posture (the natural length L̄^MT, m), source id,
+    /// and whether any field is estimated.
+    pub fn show_muscles(&self) -> String {
+        let mut rows: Vec<[String; 6]> =
+            vec![["muscle", "group", "joints", "L_MT m", "source", "estimated"].map(String::from)];
+        for m in &self.muscles {
+            let joints: Vec<&str> = m
+                .joints
+                .iter()
+                .map(|&j| self.joints[j].name.as_str())
+                .collect();
+            rows.push([
+                m.name.clone(),
+                m.group.name().to_string(),
+                joints.join(","),
+                format!("{:.4}", m.natural_length),
+                m.source.split_whitespace().next().unwrap_or("").to_string(),
+                if m.estimated.is_empty() {
+                    "-".to_string()
+                } else {
+                    m.estimated
+                        .iter()
+                        .map(|e| e.split(':').next().unwrap_or(""))
+                        .collect::<Vec<_>>()
+                        .join(",")
+                },
+            ]);
+        }
+        let widths: Vec<usize> = (0..6)
+            .map(|c| rows.iter().map(|r| r[c].chars().count()).max().unwrap_or(0))
+            .collect();
+        let mut out = format!(
+            "model variant {} — {} muscles (L_MT: musculotendon length at the standing posture)\n",
+            self.variant,
+            self.muscles.len()
+        );
+        for r in &rows {
+            let mut line = String::new();
+            for (c, cell) in r.iter().enumerate() {
+                let pad = widths[c] - cell.chars().count();
+                if c == 3 {
+                    line.push_str(&" ".repeat(pad));
+                    line.push_str(cell);
+                } else {
+                    line.push_str(cell);
+                    line.push_str(&" ".repeat(pad));
+                }
+                line.push_str("  ");
+            }
+            out.push_str(line.trim_end());
+            out.push('\n');
+        }
+        out
+    }
 }
