@@ -12,9 +12,11 @@
 //!   centre distances, turned by the smallest rotation taking the source's joint-to-joint line
 //!   onto ours. Then the point is expressed in the segment frame and divided by the segment's
 //!   point length.
-//! * gait2392's conditional path points are kept when active at the mid-range of their
-//!   coordinate's range; moving path points are fixed at their value at mid-range (splines
-//!   read piecewise-linearly between knots).
+//! * Conditional and moving path points (gait2392's knee, MoBL's elbow and forearm) become
+//!   fixed points: of the configurations the source takes at 13 values across the range of
+//!   the coordinate they depend on (plus 0 and mid-range), the one whose fixed points best
+//!   reproduce the source's own moment arm over that range ([`fit_muscle`]; splines read
+//!   piecewise-linearly between knots). Each such muscle notes the choice and the fit error.
 //! * Parameters: PCSA = F_max / σ with σ = Σ R_n λ_n, λ = 0.4, 0.5, 0.6 N/mm² (Eq. 31), so the
 //!   paper's force model gives the source's maximum isometric force; fibre and tendon length
 //!   ratios = optimal fibre length and tendon slack length over the source path length at its
@@ -263,7 +265,9 @@ struct SrcMuscle {
     pennation: f64,
 }
 
-fn read_muscle(o: &Osim, name: &str) -> SrcMuscle {
+/// The muscle with its conditional and moving points evaluated at coordinate values `at`
+/// (absent coordinates: 0, the neutral pose).
+fn read_muscle(o: &Osim, name: &str, at: &HashMap<String, f64>) -> SrcMuscle {
     let m = o.muscle(name).unwrap_or_else(|| panic!("no muscle {name}"));
     let set = m
         .descendants()
@@ -272,8 +276,7 @@ fn read_muscle(o: &Osim, name: &str) -> SrcMuscle {
         .expect("path points");
     let mid = |coord: &str| {
         let c = coord.rsplit('/').next().unwrap_or("");
-        let (a, b) = o.ranges.get(c).copied().unwrap_or((0.0, 0.0));
-        0.5 * (a + b)
+        at.get(c).copied().unwrap_or(0.0)
     };
     let mut points = Vec::new();
     for p in set.children().filter(|n| n.is_element()) {
@@ -314,6 +317,127 @@ fn read_muscle(o: &Osim, name: &str) -> SrcMuscle {
         l_slack: num("tendon_slack_length"),
         pennation: num("pennation_angle_at_optimal"),
     }
+}
+
+/// The coordinates the conditional and moving points of a muscle depend on.
+fn path_coordinates(o: &Osim, name: &str) -> Vec<String> {
+    let m = o.muscle(name).unwrap_or_else(|| panic!("no muscle {name}"));
+    let mut out: Vec<String> = Vec::new();
+    for n in m
+        .descendants()
+        .filter(|n| n.has_tag_name("ConditionalPathPoint") || n.has_tag_name("MovingPathPoint"))
+    {
+        for tag in [
+            "socket_coordinate",
+            "socket_x_coordinate",
+            "socket_y_coordinate",
+            "socket_z_coordinate",
+        ] {
+            if let Some(c) = text(n, tag) {
+                let c = c.trim().rsplit('/').next().unwrap_or("").to_string();
+                if !c.is_empty() && !out.contains(&c) {
+                    out.push(c);
+                }
+            }
+        }
+    }
+    out
+}
+
+fn path_length(o: &Osim, pts: &[(String, V)]) -> f64 {
+    pts.windows(2)
+        .map(|w| (o.ground(&w[1].0, w[1].1) - o.ground(&w[0].0, w[0].1)).norm())
+        .sum()
+}
+
+/// Fixed via points for a muscle with conditional/moving points: among the point
+/// configurations the source takes at 13 evenly spaced values of the coordinate they depend on
+/// (plus 0 and mid-range), the one whose fixed points best reproduce the source's own moment
+/// arm −dL/dq over the coordinate's range (least squares on the 12 interval moment arms,
+/// among the configurations that keep the source's sign wherever |r| > 5 mm, if any do).
+/// Returns the muscle (points as fixed) and a note; muscles without such points unchanged.
+fn fit_muscle(o: &Osim, name: &str) -> (SrcMuscle, Option<String>) {
+    let coords = path_coordinates(o, name);
+    let Some(c) = coords.first() else {
+        return (read_muscle(o, name, &HashMap::new()), None);
+    };
+    let (lo, hi) = o.ranges.get(c).copied().unwrap_or((0.0, 0.0));
+    let n = 13;
+    let grid: Vec<f64> = (0..n)
+        .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
+        .collect();
+    let posed: Vec<Osim> = grid
+        .iter()
+        .map(|&q| Osim::new(o.doc, &[(c.as_str(), q)]))
+        .collect();
+    let at = |q: f64| HashMap::from([(c.clone(), q)]);
+    let truth: Vec<f64> = grid
+        .iter()
+        .zip(&posed)
+        .map(|(&q, op)| path_length(op, &read_muscle(op, name, &at(q)).points))
+        .collect();
+    let arms = |l: &[f64]| -> Vec<f64> {
+        (0..n - 1)
+            .map(|i| -(l[i + 1] - l[i]) / (grid[i + 1] - grid[i]))
+            .collect()
+    };
+    let r_true = arms(&truth);
+    let mut cands = grid.clone();
+    cands.push(0.0_f64.clamp(lo, hi));
+    cands.push(0.5 * (lo + hi));
+    // Prefer configurations that keep the sign of the source's moment arm wherever it is
+    // clearly non-zero (> 5 mm): a fixed point that turns a flexor into an extensor over part
+    // of the range is worse than a larger magnitude error.
+    let mut best = (f64::INFINITY, 0.0);
+    for pass in 0..2 {
+        for &qc in &cands {
+            let pts = read_muscle(o, name, &at(qc)).points;
+            let l: Vec<f64> = posed.iter().map(|op| path_length(op, &pts)).collect();
+            let r = arms(&l);
+            let signs_ok = r
+                .iter()
+                .zip(&r_true)
+                .all(|(a, b)| b.abs() < 0.005 || a * b > 0.0);
+            if pass == 0 && !signs_ok {
+                continue;
+            }
+            let e = r
+                .iter()
+                .zip(&r_true)
+                .map(|(a, b)| (a - b).powi(2))
+                .sum::<f64>()
+                / (n - 1) as f64;
+            if e < best.0 {
+                best = (e, qc);
+            }
+        }
+        if best.0.is_finite() {
+            break;
+        }
+    }
+    let m = read_muscle(o, name, &at(best.1));
+    let (rmin, rmax) = r_true
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &r| {
+            (a.min(r), b.max(r))
+        });
+    let note = format!(
+        "path: conditional/moving points fixed as at {c} = {:.3} rad, the configuration that best reproduces the source's moment arm about {c} over [{lo:.2}, {hi:.2}] rad (RMS error {:.1} mm; source {:.1}..{:.1} mm)",
+        best.1,
+        best.0.sqrt() * 1e3,
+        rmin * 1e3,
+        rmax * 1e3
+    );
+    if coords.len() > 1 {
+        return (
+            m,
+            Some(format!(
+                "{note}; other coordinates of its moving points ({}) at 0",
+                coords[1..].join(", ")
+            )),
+        );
+    }
+    (m, Some(note))
 }
 
 /// A similarity from source ground (our axes) onto our standing lab, for one segment.
@@ -447,6 +571,10 @@ fn fibre_types(
 }
 
 fn main() {
+    if !std::path::Path::new(REF).is_dir() {
+        eprintln!("{REF} not found: the conversion reads the source models from ../shared/reference relative to the crate root");
+        std::process::exit(2);
+    }
     let subject = Subject {
         stature: 1.741,
         mass: 73.0,
@@ -634,7 +762,7 @@ fn main() {
         }
         names.push((format!("addmagIsch_{side}"), &raj, &rmaps, "rajagopal_2016"));
         for (n, o, maps, src) in names {
-            let m = read_muscle(o, &n);
+            let (m, fit_note) = fit_muscle(o, &n);
             let base = n.strip_suffix(&format!("_{side}")).unwrap().to_string();
             let l_src: f64 = m
                 .points
@@ -663,6 +791,7 @@ fn main() {
             if base == "addmagIsch" {
                 estimated.push("fibre_pct: % SO of add_mag3 (same muscle, gait2392 bundle)".into());
             }
+            estimated.extend(fit_note);
             estimated.extend(note);
             entries.push(Entry {
                 name: n.clone(),
@@ -676,7 +805,7 @@ fn main() {
                 tendon_csa: m.f_max / TENDON_STRESS,
                 tendon_ratio: (m.l_slack / l_src).min(1.0),
                 source: format!(
-                    "{src} {n}: points at the neutral pose (conditional/moving points at mid-range), F_max {:.0} N, optimal fibre {:.4} m, tendon slack {:.4} m, source path {:.4} m",
+                    "{src} {n}: points at the neutral pose, F_max {:.0} N, optimal fibre {:.4} m, tendon slack {:.4} m, source path {:.4} m",
                     m.f_max, m.l_opt, m.l_slack, l_src
                 ),
                 estimated,
@@ -962,7 +1091,7 @@ fn convert(
     group: &'static str,
     src: &str,
 ) -> Entry {
-    let m = read_muscle(o, src_name);
+    let (m, fit_note) = fit_muscle(o, src_name);
     let l_src: f64 = m
         .points
         .windows(2)
@@ -1004,6 +1133,7 @@ fn convert(
         m.f_max
     )];
     estimated.extend(note);
+    estimated.extend(fit_note);
     if mirror {
         estimated.push("path: mirrored from the source's right side".into());
     }
@@ -1019,7 +1149,7 @@ fn convert(
         tendon_csa: m.f_max / TENDON_STRESS,
         tendon_ratio: (m.l_slack / l_src).min(1.0),
         source: format!(
-            "{src} {src_name}: points at the neutral pose (conditional/moving points at mid-range), F_max {:.0} N, optimal fibre {:.4} m, tendon slack {:.4} m, source path {:.4} m",
+            "{src} {src_name}: points at the neutral pose, F_max {:.0} N, optimal fibre {:.4} m, tendon slack {:.4} m, source path {:.4} m",
             m.f_max, m.l_opt, m.l_slack, l_src
         ),
         estimated,
@@ -1163,13 +1293,29 @@ const HEADER: &str = r#"# bodyload standard muscle set — GENERATED by examples
 # Natural musculotendon length L^MT = the path length at the standing posture; fibre and tendon
 # lengths are the two ratios times it.
 # Conversion (see the program's docs): source neutral pose; per segment a similarity anchored at
-# the distal joint centre, scaled by the ratio of joint-centre distances; gait2392 conditional
-# points kept if active at mid-range of their coordinate, moving points fixed at mid-range;
+# the distal joint centre, scaled by the ratio of joint-centre distances; conditional/moving
+# points fixed in the configuration that best reproduces the source's moment arm over the
+# coordinate's range (noted per muscle);
 # PCSA = F_max / Σ R_n λ_n (λ = 0.4/0.5/0.6 N/mm², Eq. 31); ratios = optimal fibre length and
 # tendon slack length / source path length at its neutral pose; tendon CSA = F_max / 32 N/mm²
 # (Zajac 1989, estimated); % SO from ../shared/reference/tables/fiber_types.csv (50 = no data →
 # a functionally similar muscle's value, marked), FO:FG = 140:240 (pooled Table 3 proportion).
-# Legs: the nine muscles of Tables 2–3 (paper values exactly; they stand for gait2392's tib_ant,
-# soleus, vas_med, bifemlh, rect_fem, iliacus, add_long, glut_med2, glut_max2), the other 34
-# gait2392 leg muscles, and Rajagopal 2016's addmagIsch (ischial adductor magnus) = 44 per leg.
+# Regions and sources (ids in [sources] of standard-model.toml):
+# * Legs, 44 per side: the nine muscles of Tables 2–3 (paper values exactly; they stand for
+#   gait2392's tib_ant, soleus, vas_med, bifemlh, rect_fem, iliacus, add_long, glut_med2,
+#   glut_max2), the other 34 gait2392 leg muscles, and Rajagopal 2016's addmagIsch (ischial
+#   adductor magnus) as the 44th. Left side from the sources' left bodies.
+# * Arms, 20 per side: MoBL-ARMS (MOBL_ARMS_41.osim) DELT1-3, SUPSP, INFSP, SUBSC, TMAJ, PECM2,
+#   LAT2, CORB, TRIlong/lat/med, BIClong/short, BRA, BRD, PT, FCR, ECRL; arm hanging, elbow
+#   extended, forearm neutral (radius points frozen there), shoulder girdle from the model's
+#   rhythm couplers; thorax, clavicle and scapula points go to the upper trunk (anchored at the
+#   shoulder joint, upper-arm scale). Wrap surfaces are dropped (straight lines between the via
+#   points). The left arm mirrors the right (y negated).
+# * Trunk, 16: cyclistFullBodyMuscle (Christophy/Raabe lumbar fascicles), one representative
+#   fascicle per group and side: rect_abd, E0_R9, IO3, IL_R10, LTpT_T8, LTpL_L2, MF_m2t_3,
+#   QL_post_I_2-L3; one similarity for the trunk (anchored at mid-hip, scaled by the mid-hip to
+#   C7/T1 height); vertebra, rib and abdomen points go to the trunk part at their level.
+# * Neck, 12 (trunk group): HYOID_1.2, stern_mast, scalenus_ant, long_col_c1thx,
+#   splen_cap_sklthx, semi_cap_sklthx, trap_cl per side; neck points mapped C7/T1 → skull–C1,
+#   trunk-side and head points with the neck's scale anchored at the joint they hang from.
 "#;

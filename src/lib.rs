@@ -15,8 +15,8 @@
 //! * [`recording`] — what a recording holds once read, in SI units in the lab frame.
 //! * Stages, one module each, plain functions of (model, state, frame):
 //!   [`io`] (read/write MCAP) → [`condition`] (clock, gaps, filter, derivatives) →
-//!   [`dynamics`] (recursive Newton–Euler, Eq. 1–3) → later: muscle geometry, recruitment,
-//!   energy.
+//!   [`dynamics`] (recursive Newton–Euler, Eq. 1–3) → [`geometry`] (muscle paths, lengths and
+//!   lever arms, Eq. 4–6) → later: recruitment, energy.
 //! * [`pipeline`] — the `process` job as a short, visible sequence of those stages.
 //! * [`synth`] — synthetic recordings with known ground truth, for tests and fixtures.
 //!

@@ -205,14 +205,20 @@ fn counts_per_region_and_variant() {
     );
 }
 
-/// Every muscle names its source; names are unique; paths are non-degenerate at standing
+/// Every muscle names its source (an id of the model's [sources] table); names are unique; paths are non-degenerate at standing
 /// (every span ≥ 2 mm, total ≥ 3 cm) and every muscle crosses at least one joint.
 #[test]
 fn sources_and_paths() {
     let wb = model("whole-body");
     let poses = standing_pose(&wb);
+    let d = data();
     for m in &wb.muscles {
-        assert!(!m.source.trim().is_empty(), "{} has no source", m.name);
+        let id = m.source.split_whitespace().next().unwrap_or("");
+        assert!(
+            d.sources.contains_key(id),
+            "{}: source {id:?} is not in [sources]",
+            m.name
+        );
         assert!(!m.joints.is_empty(), "{} crosses no joint", m.name);
         let lab: Vec<_> = m
             .points
