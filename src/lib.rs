@@ -15,8 +15,13 @@
 //! * [`recording`] — what a recording holds once read, in SI units in the lab frame.
 //! * Stages, one module each, plain functions of (model, state, frame):
 //!   [`io`] (read/write MCAP) → [`condition`] (clock, gaps, filter, derivatives) →
-//!   [`dynamics`] (recursive Newton–Euler, Eq. 1–3) → later: muscle geometry, recruitment,
-//!   energy.
+//!   [`dynamics`] (recursive Newton–Euler, Eq. 1–3) → [`geometry`] (muscle paths, lengths and
+//!   lever arms, Eq. 4–6) → [`muscle`] (the four-element Hill muscle, Eq. 10–20) →
+//!   [`recruitment`] (endurance-time muscle recruitment, Eq. 21–25) → [`energy`] (metabolic
+//!   energy, Eq. 26–32). The last three are tested on their own and join the per-frame fold
+//!   next.
+//! * [`kinematics`] — forward kinematics and joint angles of the ball-joint tree.
+//! * [`import`] — C3D, TRC and MOT files into a [`recording::Recording`].
 //! * [`pipeline`] — the `process` job as a short, visible sequence of those stages.
 //! * [`synth`] — synthetic recordings with known ground truth, for tests and fixtures.
 //!
@@ -28,6 +33,7 @@ pub mod condition;
 pub mod dynamics;
 pub mod energy;
 pub mod error;
+pub mod geometry;
 pub mod import;
 pub mod io;
 pub mod kinematics;
