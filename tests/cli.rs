@@ -117,7 +117,12 @@ fn process_is_deterministic() {
     let out = dir.path().join("out.mcap");
     let mut runs = Vec::new();
     for _ in 0..2 {
-        let o = bodyload(&["process", input.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+        let o = bodyload(&[
+            "process",
+            input.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ]);
         assert!(o.status.success(), "{}", stderr(&o));
         runs.push(std::fs::read(&out).unwrap());
     }

@@ -52,6 +52,7 @@ fn model(names: &[&str], parents: &[usize], masses: &[f64], coms: &[Vector3<f64>
         gravity: Vector3::new(0.0, 0.0, -STANDARD_GRAVITY),
         data_hash: String::new(),
         standing_root: nalgebra::Isometry3::identity(),
+        muscles: Vec::new(),
     }
 }
 
