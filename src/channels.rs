@@ -22,6 +22,10 @@ pub const JOINT_ANGLE: &str = "/joint/angle";
 /// Force-plate loads in the lab frame: force, centre of pressure, free moment, the segment
 /// each acts on.
 pub const PLATE_LOADS: &str = "/plates/load";
+/// Musculotendon lengths (Eq. 6), m.
+pub const MUSCLE_LENGTH: &str = "/muscle/length";
+/// Muscle lever arms about each joint crossed, on the joint's axes (Eq. 4–5), m.
+pub const MUSCLE_LEVER_ARM: &str = "/muscle/lever_arm";
 /// Joint reaction forces (lab frame, on the distal segment from the proximal one).
 pub const JOINT_FORCE: &str = "/joint/force";
 /// Net joint torques (lab frame and anatomical axes).

@@ -58,6 +58,13 @@ bodyload process session.mcap -o out.mcap --topics markers=/vicon/markers --topi
     },
     /// Write a synthetic recording with known ground truth.
     Synth(SynthArgs),
+    /// Convert C3D, or OpenSim TRC (+ MOT ground reactions, + external-loads XML), into an
+    /// MCAP recording in bodyload's input channels.
+    #[command(
+        after_help = "Examples:\n  bodyload import trial.c3d -o trial.mcap\n  \
+bodyload import walk.trc walk_grf.mot walk_grf.xml -o walk.mcap --mass 72.6 --stature 1.80 --sex male"
+    )]
+    Import(ImportArgs),
     /// The body model: show it, or export the embedded standard model to edit.
     #[command(subcommand)]
     Model(ModelCommand),
@@ -113,9 +120,42 @@ struct ProcessArgs {
     /// Force-plate load threshold, N: below it a plate carries no load.
     #[arg(long, value_name = "N", default_value_t = 20.0)]
     plate_threshold: f64,
+    /// Also write every muscle's musculotendon length and lever arms per frame
+    /// (/muscle/length, /muscle/lever_arm).
+    #[arg(long)]
+    geometry: bool,
     /// Print the run summary as JSON on stdout.
     #[arg(long)]
     json: bool,
+}
+
+#[derive(Args)]
+struct ImportArgs {
+    /// The files: one .c3d; or one .trc, optionally with one .mot and one .xml.
+    #[arg(required = true)]
+    inputs: Vec<PathBuf>,
+    /// Where to write the MCAP recording (written atomically).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// The files' up axis (x, y or z) [default: the format's convention: C3D z unless its
+    /// POINT:Y_SCREEN says otherwise, TRC/MOT y].
+    #[arg(long, value_name = "AXIS")]
+    up_axis: Option<bodyload::import::UpAxis>,
+    /// Metres per length unit of the file, overriding the unit the file states.
+    #[arg(long, value_name = "M")]
+    units: Option<f64>,
+    /// C3D: do not subtract the FORCE_PLATFORM:ZERO baseline.
+    #[arg(long)]
+    ignore_plate_zero: bool,
+    /// Subject stature, m (recorded as metadata; overrides the file's).
+    #[arg(long, value_name = "M")]
+    stature: Option<f64>,
+    /// Subject body mass, kg.
+    #[arg(long, value_name = "KG")]
+    mass: Option<f64>,
+    /// Subject sex.
+    #[arg(long)]
+    sex: Option<Sex>,
 }
 
 #[derive(Args)]
@@ -163,6 +203,10 @@ enum ModelCommand {
         /// Sex.
         #[arg(long, default_value = "male")]
         sex: Sex,
+        /// List the muscles (group, joints crossed, standing length, source) instead of the
+        /// segments.
+        #[arg(long)]
+        muscles: bool,
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
@@ -193,13 +237,14 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
             let report = bodyload::io::inspect(&file)
                 .with_context(|| format!("cannot inspect {}", file.display()))?;
             if json {
-                println!("{}", serde_json::to_string_pretty(&report)?);
+                out(&format!("{}\n", serde_json::to_string_pretty(&report)?))?;
             } else {
-                print!("{report}");
+                out(&report.to_string())?;
             }
             Ok(0)
         }
         Command::Synth(args) => synth(args),
+        Command::Import(args) => import(args),
         Command::Model(cmd) => model(cmd),
     }
 }
@@ -226,6 +271,7 @@ fn process(a: ProcessArgs) -> anyhow::Result<u8> {
         mass: a.mass,
         sex: a.sex,
         plate_threshold: a.plate_threshold,
+        geometry: a.geometry,
     };
     let command_line: Vec<String> = std::env::args().collect();
     let bar = ProgressBar::new();
@@ -236,7 +282,7 @@ fn process(a: ProcessArgs) -> anyhow::Result<u8> {
         eprintln!("warning: {w}");
     }
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
+        out(&format!("{}\n", serde_json::to_string_pretty(&summary)?))?;
     } else {
         eprintln!("{summary}");
     }
@@ -258,6 +304,50 @@ fn synth(a: SynthArgs) -> anyhow::Result<u8> {
     Ok(0)
 }
 
+fn import(a: ImportArgs) -> anyhow::Result<u8> {
+    let opts = bodyload::import::ImportOptions {
+        up_axis: a.up_axis,
+        units: a.units,
+        ignore_plate_zero: a.ignore_plate_zero,
+    };
+    let mut rec = bodyload::import::import_any(&a.inputs, &opts)
+        .with_context(|| format!("cannot import {}", a.inputs[0].display()))?;
+    if a.stature.is_some() || a.mass.is_some() || a.sex.is_some() {
+        let old = rec.subject;
+        let subject = bodyload::recording::Subject {
+            stature: a.stature.or(old.map(|s| s.stature)).unwrap_or(f64::NAN),
+            mass: a.mass.or(old.map(|s| s.mass)).unwrap_or(f64::NAN),
+            sex: a.sex.or(old.map(|s| s.sex)).unwrap_or(Sex::Male),
+        };
+        anyhow::ensure!(
+            subject.stature.is_finite()
+                && subject.mass.is_finite()
+                && (a.sex.is_some() || old.is_some()),
+            "give all of --stature, --mass and --sex (the file has no subject record to complete)"
+        );
+        rec.subject = Some(subject);
+    }
+    for w in &rec.warnings {
+        eprintln!("warning: {w}");
+    }
+    let extra: Vec<(String, std::collections::BTreeMap<String, String>)> = rec
+        .metadata
+        .iter()
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
+    bodyload::io::write_recording(&a.output, &rec, &extra)
+        .with_context(|| format!("cannot write {}", a.output.display()))?;
+    let markers = rec.markers.as_ref().map(|m| (m.n_markers(), m.n_frames()));
+    eprintln!(
+        "wrote {}: {} markers × {} frames, {} force plates",
+        a.output.display(),
+        markers.map_or(0, |m| m.0),
+        markers.map_or(0, |m| m.1),
+        rec.plates.len()
+    );
+    Ok(0)
+}
+
 fn model(cmd: ModelCommand) -> anyhow::Result<u8> {
     match cmd {
         ModelCommand::Show {
@@ -266,14 +356,16 @@ fn model(cmd: ModelCommand) -> anyhow::Result<u8> {
             stature,
             mass,
             sex,
+            muscles,
             json,
         } => {
             let subject = bodyload::recording::Subject { stature, mass, sex };
             let m = pipeline::load_model(model.as_deref(), &subject, &variant)?;
-            if json {
-                println!("{}", serde_json::to_string_pretty(&m)?);
-            } else {
-                print!("{}", m.show());
+            match (json, muscles) {
+                (true, false) => out(&format!("{}\n", serde_json::to_string_pretty(&m.segments)?))?,
+                (true, true) => out(&format!("{}\n", serde_json::to_string_pretty(&m.muscles)?))?,
+                (false, false) => out(&m.show())?,
+                (false, true) => out(&m.show_muscles())?,
             }
             Ok(0)
         }
@@ -284,10 +376,24 @@ fn model(cmd: ModelCommand) -> anyhow::Result<u8> {
                         .with_context(|| format!("cannot write {}", path.display()))?;
                     eprintln!("wrote {}", path.display());
                 }
-                None => print!("{}", bodyload::model::STANDARD_MODEL),
+                None => out(bodyload::model::STANDARD_MODEL)?,
             }
             Ok(0)
         }
+    }
+}
+
+/// Write to stdout; a closed pipe (`bodyload inspect f | head`) ends the output quietly
+/// instead of panicking.
+fn out(text: &str) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut stdout = std::io::stdout().lock();
+    match stdout
+        .write_all(text.as_bytes())
+        .and_then(|_| stdout.flush())
+    {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => Ok(r?),
     }
 }
 

@@ -57,6 +57,8 @@ pub struct ProcessOptions {
     pub sex: Option<Sex>,
     /// Force-plate load threshold, N.
     pub plate_threshold: f64,
+    /// Write muscle lengths and lever arms per frame.
+    pub geometry: bool,
 }
 
 impl Default for ProcessOptions {
@@ -70,6 +72,7 @@ impl Default for ProcessOptions {
             mass: None,
             sex: None,
             plate_threshold: 20.0,
+            geometry: false,
         }
     }
 }
@@ -511,6 +514,28 @@ fn fold_dynamics(
         io::schema::DYNAMICS_QUALITY_SCHEMA,
     )?;
 
+    // Muscle geometry (Eq. 4–6), when asked for.
+    let geometry = opts
+        .geometry
+        .then(|| crate::geometry::MuscleGeometry::new(model));
+    let mut geo_frame = geometry.as_ref().map(|g| g.frame());
+    let geo_channels = match &geometry {
+        Some(_) => Some((
+            writer.add_channel(
+                channels::MUSCLE_LENGTH,
+                io::schema::MUSCLE_LENGTHS,
+                io::schema::MUSCLE_LENGTHS_SCHEMA,
+            )?,
+            writer.add_channel(
+                channels::MUSCLE_LEVER_ARM,
+                io::schema::MUSCLE_LEVER_ARMS,
+                io::schema::MUSCLE_LEVER_ARMS_SCHEMA,
+            )?,
+        )),
+        None => None,
+    };
+    let mut poses_lab = vec![nalgebra::Isometry3::identity(); model.segments.len()];
+
     let mut frame = DynamicsFrame::new(model)?;
     let mut motion = vec![
         SegmentMotion::at_rest(nalgebra::Matrix3::identity(), Vector3::zeros());
@@ -650,6 +675,36 @@ fn fold_dynamics(
             .num("moment_bwh", r.moment.norm() / (body_weight * stature))
             .close();
         writer.write(ch_quality, time, json.finish().as_bytes())?;
+
+        if let (Some(g), Some(gf), Some((ch_len, ch_lever))) =
+            (&geometry, geo_frame.as_mut(), geo_channels)
+        {
+            for (pose, m) in poses_lab.iter_mut().zip(&motion) {
+                *pose = nalgebra::Isometry3::from_parts(
+                    m.origin.into(),
+                    nalgebra::UnitQuaternion::from_matrix(&m.rotation),
+                );
+            }
+            g.compute(&poses_lab, gf)?;
+            json.clear();
+            for (i, muscle) in model.muscles.iter().enumerate() {
+                json.num(&muscle.name, gf.lengths[i]);
+            }
+            writer.write(ch_len, time, json.finish().as_bytes())?;
+            json.clear();
+            for (i, muscle) in model.muscles.iter().enumerate() {
+                json.open(&muscle.name);
+                for l in gf.levers_of(i) {
+                    json.open(&model.joints[l.joint].name);
+                    for a in Axis::ALL {
+                        json.num(a.name(), l.axes[a as usize]);
+                    }
+                    json.close();
+                }
+                json.close();
+            }
+            writer.write(ch_lever, time, json.finish().as_bytes())?;
+        }
         progress.advance(1);
     }
     let n = cond.times.len() as u64;
@@ -663,6 +718,11 @@ fn fold_dynamics(
         channels::QUALITY_DYNAMICS,
     ] {
         *summary.channels.entry(topic.to_string()).or_default() += n;
+    }
+    if geometry.is_some() {
+        for topic in [channels::MUSCLE_LENGTH, channels::MUSCLE_LEVER_ARM] {
+            *summary.channels.entry(topic.to_string()).or_default() += n;
+        }
     }
     summary.max_residual_force_bw = Some(max_residual);
     Ok(())

@@ -204,3 +204,169 @@ fn fixtures_regenerate_identically() {
         "the Makefile's fixtures target names the fixtures"
     );
 }
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("fixtures")
+        .join(name)
+}
+
+fn process_json(input: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec![
+        "process",
+        input.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--json",
+    ];
+    args.extend_from_slice(extra);
+    let o = bodyload(&args);
+    assert!(o.status.success(), "process {extra:?}: {}", stderr(&o));
+    serde_json::from_slice(&o.stdout).expect("process --json prints JSON")
+}
+
+/// Issue 3, done-when: `process` on the synthetic whole-body walking fixture writes joint
+/// torques, reaction forces, passive and muscle torques and the root residual for each preset
+/// variant, and records the variant in the provenance. Without the low-pass (the fixture is
+/// noise-free) the whole-body residual is bounded by what the pipeline knowingly drops: the
+/// ≤ 20 N a plate carries below the load threshold at contact onset and offset (20 N / 735 N
+/// = 0.027 body weight) plus the O(h²) error of differentiating the poses at 100 Hz.
+#[test]
+fn walking_fixture_gives_joint_loads_for_every_preset() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = fixture("walking.mcap");
+    for (variant, joints) in [("whole-body", 18), ("gait", 7), ("rowing", 12)] {
+        let out = dir.path().join(format!("{variant}.mcap"));
+        let summary = process_json(&input, &out, &["--variant", variant, "--no-filter"]);
+        for topic in [
+            "/joint/angle",
+            "/joint/force",
+            "/joint/torque",
+            "/joint/passive_torque",
+            "/joint/muscle_torque",
+            "/plates/load",
+            "/quality/dynamics",
+        ] {
+            assert_eq!(summary["channels"][topic], 301, "{variant}: {topic}");
+        }
+        let o = bodyload(&["inspect", out.to_str().unwrap(), "--json"]);
+        let text = String::from_utf8_lossy(&o.stdout).into_owned();
+        assert!(
+            text.contains(&format!("\"{variant}\"")),
+            "provenance names {variant}"
+        );
+        assert!(text.contains("model_hash"));
+        let residual = summary["max_residual_force_bw"].as_f64().unwrap();
+        if variant == "whole-body" {
+            assert!(
+                residual < 0.03,
+                "whole-body residual {residual} × body weight"
+            );
+        }
+        // The model of each preset has the stated number of joints (checked through `model show`).
+        let o = bodyload(&["model", "show", "--variant", variant, "--json"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let segments: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(
+            segments.as_array().unwrap().len(),
+            joints + 1,
+            "{variant} segments"
+        );
+    }
+}
+
+/// The output of `process` opens in the official MCAP reader (PyPI `mcap`) without warnings
+/// or CRC errors (issue 2, done-when); CI installs it (`.ci/run`).
+#[test]
+fn process_output_opens_in_the_official_reader() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.mcap");
+    process_json(&fixture("walking.mcap"), &out, &["--geometry"]);
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/official_reader.py");
+    let o = Command::new("python3")
+        .arg(&script)
+        .arg(&out)
+        .output()
+        .expect("python3 runs (CI installs it with `pip install mcap`)");
+    assert!(
+        o.status.success(),
+        "official reader: {}{}",
+        String::from_utf8_lossy(&o.stdout),
+        stderr(&o)
+    );
+}
+
+/// `--geometry` adds the muscle lengths and lever arms of every muscle of the variant.
+#[test]
+fn geometry_channels_on_request() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.mcap");
+    let summary = process_json(
+        &fixture("walking.mcap"),
+        &out,
+        &["--geometry", "--variant", "gait"],
+    );
+    assert_eq!(summary["channels"]["/muscle/length"], 301);
+    assert_eq!(summary["channels"]["/muscle/lever_arm"], 301);
+}
+
+/// A subject without mass: the dynamics cannot run, and the message says what to give.
+#[test]
+fn subject_without_mass_is_an_error_that_says_what_to_do() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.mcap");
+    let o = bodyload(&[
+        "process",
+        fixture("walking.mcap").to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--mass",
+        "0",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("body mass"), "{}", stderr(&o));
+    assert!(!out.exists());
+}
+
+/// The public walking trial imports from its original OpenSim files and conditions end to end
+/// (marker-based kinematics is the next stage; here: 41 markers, 151 frames at 60 Hz, two
+/// ground-reaction sets). Skips plainly when ../shared/reference is absent.
+#[test]
+fn opensim_walking_trial_imports_and_processes() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/reference/opensim-walk");
+    if !root.exists() {
+        eprintln!("skipped: ../shared/reference not found");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("walk.mcap");
+    let o = bodyload(&[
+        "import",
+        root.join("subject01_walk1.trc").to_str().unwrap(),
+        root.join("subject01_walk1_grf.mot").to_str().unwrap(),
+        root.join("subject01_walk1_grf.xml").to_str().unwrap(),
+        "-o",
+        rec.to_str().unwrap(),
+        "--mass",
+        "72.6",
+        "--stature",
+        "1.80",
+        "--sex",
+        "male",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("41 markers × 151 frames, 2 force plates"),
+        "{}",
+        stderr(&o)
+    );
+    let out = dir.path().join("out.mcap");
+    let summary = process_json(&rec, &out, &[]);
+    assert_eq!(summary["rate"], 60.0);
+    assert!(
+        summary["channels"]["/markers/conditioned"]
+            .as_u64()
+            .unwrap()
+            >= 150
+    );
+}

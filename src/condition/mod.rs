@@ -250,13 +250,21 @@ fn check_times(rec: &Recording, topic: &str, times: &[f64]) -> Result<()> {
     Ok(())
 }
 
-/// 1 / median sample interval, snapped to a whole number of Hz when within 10⁻⁹ of one
-/// (times converted from nanoseconds carry rounding of that order).
+/// The channel's sample rate: 1 / median sample interval — or, when every interval lies
+/// within 1 % of the median (a regularly sampled channel), the mean rate over the whole span,
+/// which nanosecond log times carry to ~10⁻⁹ where single intervals jitter by a nanosecond
+/// (60 Hz → 16 666 667 or 16 666 666 ns). Snapped to a whole number of Hz within 10⁻⁹.
 fn median_rate(times: &[f64]) -> f64 {
     let mut d: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
     let mid = d.len() / 2;
     let (_, m, _) = d.select_nth_unstable_by(mid, f64::total_cmp);
-    let r = 1.0 / *m;
+    let m = *m;
+    let regular = d.iter().all(|&x| (x - m).abs() <= 0.01 * m);
+    let r = if regular {
+        (times.len() - 1) as f64 / (times[times.len() - 1] - times[0])
+    } else {
+        1.0 / m
+    };
     if (r.round() - r).abs() <= 1e-9 * r {
         r.round()
     } else {

@@ -87,6 +87,18 @@ schema!(
     "bodyload.DynamicsQuality",
     "output/bodyload.DynamicsQuality.schema.json"
 );
+schema!(
+    MUSCLE_LENGTHS,
+    MUSCLE_LENGTHS_SCHEMA,
+    "bodyload.MuscleLengths",
+    "output/bodyload.MuscleLengths.schema.json"
+);
+schema!(
+    MUSCLE_LEVER_ARMS,
+    MUSCLE_LEVER_ARMS_SCHEMA,
+    "bodyload.MuscleLeverArms",
+    "output/bodyload.MuscleLeverArms.schema.json"
+);
 // Metadata records (the schema describes the record's key/value map).
 schema!(
     SUBJECT,
@@ -163,6 +175,16 @@ pub const ALL: &[(&str, &str, &str)] = &[
         DYNAMICS_QUALITY,
         "output/bodyload.DynamicsQuality.schema.json",
         DYNAMICS_QUALITY_SCHEMA,
+    ),
+    (
+        MUSCLE_LENGTHS,
+        "output/bodyload.MuscleLengths.schema.json",
+        MUSCLE_LENGTHS_SCHEMA,
+    ),
+    (
+        MUSCLE_LEVER_ARMS,
+        "output/bodyload.MuscleLeverArms.schema.json",
+        MUSCLE_LEVER_ARMS_SCHEMA,
     ),
     (
         SUBJECT,
