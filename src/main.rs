@@ -108,15 +108,8 @@ struct ProcessArgs {
     /// A model file to use instead of the embedded standard model.
     #[arg(long, value_name = "FILE")]
     model: Option<PathBuf>,
-    /// Subject stature, m (overrides the recording's metadata).
-    #[arg(long, value_name = "M")]
-    stature: Option<f64>,
-    /// Subject body mass, kg (overrides the recording's metadata).
-    #[arg(long, value_name = "KG")]
-    mass: Option<f64>,
-    /// Subject sex, male or female (overrides the recording's metadata).
-    #[arg(long)]
-    sex: Option<Sex>,
+    #[command(flatten)]
+    subject: SubjectArgs,
     /// Force-plate load threshold, N: below it a plate carries no load.
     #[arg(long, value_name = "N", default_value_t = 20.0)]
     plate_threshold: f64,
@@ -147,13 +140,21 @@ struct ImportArgs {
     /// C3D: do not subtract the FORCE_PLATFORM:ZERO baseline.
     #[arg(long)]
     ignore_plate_zero: bool,
-    /// Subject stature, m (recorded as metadata; overrides the file's).
+    #[command(flatten)]
+    subject: SubjectArgs,
+}
+
+/// The subject, where the recording lacks it or has it wrong (each overrides the
+/// recording's `bodyload.subject` metadata).
+#[derive(Args, Clone, Copy)]
+struct SubjectArgs {
+    /// Subject stature, m.
     #[arg(long, value_name = "M")]
     stature: Option<f64>,
     /// Subject body mass, kg.
     #[arg(long, value_name = "KG")]
     mass: Option<f64>,
-    /// Subject sex.
+    /// Subject sex, male or female.
     #[arg(long)]
     sex: Option<Sex>,
 }
@@ -267,9 +268,9 @@ fn process(a: ProcessArgs) -> anyhow::Result<u8> {
         topics: pipeline::parse_topic_roles(&a.topics)?,
         variant: a.variant,
         model_file: a.model,
-        stature: a.stature,
-        mass: a.mass,
-        sex: a.sex,
+        stature: a.subject.stature,
+        mass: a.subject.mass,
+        sex: a.subject.sex,
         plate_threshold: a.plate_threshold,
         geometry: a.geometry,
     };
@@ -312,17 +313,21 @@ fn import(a: ImportArgs) -> anyhow::Result<u8> {
     };
     let mut rec = bodyload::import::import_any(&a.inputs, &opts)
         .with_context(|| format!("cannot import {}", a.inputs[0].display()))?;
-    if a.stature.is_some() || a.mass.is_some() || a.sex.is_some() {
+    if a.subject.stature.is_some() || a.subject.mass.is_some() || a.subject.sex.is_some() {
         let old = rec.subject;
         let subject = bodyload::recording::Subject {
-            stature: a.stature.or(old.map(|s| s.stature)).unwrap_or(f64::NAN),
-            mass: a.mass.or(old.map(|s| s.mass)).unwrap_or(f64::NAN),
-            sex: a.sex.or(old.map(|s| s.sex)).unwrap_or(Sex::Male),
+            stature: a
+                .subject
+                .stature
+                .or(old.map(|s| s.stature))
+                .unwrap_or(f64::NAN),
+            mass: a.subject.mass.or(old.map(|s| s.mass)).unwrap_or(f64::NAN),
+            sex: a.subject.sex.or(old.map(|s| s.sex)).unwrap_or(Sex::Male),
         };
         anyhow::ensure!(
             subject.stature.is_finite()
                 && subject.mass.is_finite()
-                && (a.sex.is_some() || old.is_some()),
+                && (a.subject.sex.is_some() || old.is_some()),
             "give all of --stature, --mass and --sex (the file has no subject record to complete)"
         );
         rec.subject = Some(subject);
