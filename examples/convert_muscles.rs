@@ -580,6 +580,12 @@ fn main() {
         eprintln!("{REF} not found: the conversion reads the source models from ../shared/reference relative to the crate root");
         std::process::exit(2);
     }
+    print!("{}", generate());
+}
+
+/// The whole muscle file, as text (what `main` prints). `tests/muscles_conversion.rs` calls
+/// it to prove that the committed `data/muscles.toml` is exactly what the program makes.
+pub fn generate() -> String {
     let subject = Subject {
         stature: 1.741,
         mass: 73.0,
@@ -1074,7 +1080,7 @@ fn main() {
     for e in &entries {
         write_entry(&mut out, e);
     }
-    print!("{out}");
+    out
 }
 
 /// Everything `convert` needs besides the muscle.
