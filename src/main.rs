@@ -72,11 +72,31 @@ bodyload import walk.trc walk_grf.mot walk_grf.xml -o walk.mcap --mass 72.6 --st
 
 #[derive(Args)]
 struct ProcessArgs {
-    /// The input recording (MCAP).
-    input: PathBuf,
-    /// Where to write the output MCAP (never the input; written atomically).
-    #[arg(short, long)]
-    output: PathBuf,
+    /// The input recording(s) (MCAP), or folders of them (their *.mcap files, not recursive).
+    #[arg(required = true)]
+    inputs: Vec<PathBuf>,
+    /// Where to write the output MCAP, for one input (never the input; written atomically).
+    #[arg(
+        short,
+        long,
+        conflicts_with = "out_dir",
+        required_unless_present = "out_dir"
+    )]
+    output: Option<PathBuf>,
+    /// Batch mode: write each input's output here as <stem>.loads.mcap; outputs that are
+    /// newer than their input and were made with the same model and options are skipped.
+    #[arg(long, value_name = "DIR")]
+    out_dir: Option<PathBuf>,
+    /// Batch mode: files processed at once [default: the number of cores].
+    #[arg(long, value_name = "N")]
+    jobs: Option<usize>,
+    /// Batch mode: process only the K-th of N deterministic shares of the sorted inputs
+    /// (1-based), e.g. `--shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT`.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
+    /// Batch mode: reprocess outputs even when they are up to date.
+    #[arg(long)]
+    force: bool,
     /// Analysis rate, Hz [default: the marker rate, else the pose or plate rate].
     #[arg(long, value_name = "HZ")]
     rate: Option<f64>,
@@ -266,8 +286,8 @@ fn process(a: ProcessArgs) -> anyhow::Result<u8> {
             filter: !a.no_filter,
         },
         topics: pipeline::parse_topic_roles(&a.topics)?,
-        variant: a.variant,
-        model_file: a.model,
+        variant: a.variant.clone(),
+        model_file: a.model.clone(),
         stature: a.subject.stature,
         mass: a.subject.mass,
         sex: a.subject.sex,
@@ -275,9 +295,24 @@ fn process(a: ProcessArgs) -> anyhow::Result<u8> {
         geometry: a.geometry,
     };
     let command_line: Vec<String> = std::env::args().collect();
+    if let Some(out_dir) = &a.out_dir {
+        return batch(&a, out_dir, &opts, &command_line);
+    }
+    let (input, output) = match (a.inputs.as_slice(), &a.output) {
+        ([input], Some(output)) => (input, output),
+        _ => anyhow::bail!(
+            "-o/--output takes one input; for several inputs or a folder use --out-dir DIR"
+        ),
+    };
+    if input.is_dir() {
+        anyhow::bail!(
+            "{} is a folder; use --out-dir DIR to process the recordings in it",
+            input.display()
+        );
+    }
     let bar = ProgressBar::new();
-    let summary = pipeline::process(&a.input, &a.output, &opts, &command_line, &bar)
-        .with_context(|| format!("cannot process {}", a.input.display()))?;
+    let summary = pipeline::process(input, output, &opts, &command_line, &bar)
+        .with_context(|| format!("cannot process {}", input.display()))?;
     bar.done();
     for w in &summary.warnings {
         eprintln!("warning: {w}");
@@ -288,6 +323,82 @@ fn process(a: ProcessArgs) -> anyhow::Result<u8> {
         eprintln!("{summary}");
     }
     Ok(0)
+}
+
+/// Batch mode: many inputs, `--jobs` at a time; a summary table at the end; exit code 1 when
+/// any input failed.
+fn batch(
+    a: &ProcessArgs,
+    out_dir: &std::path::Path,
+    opts: &ProcessOptions,
+    command_line: &[String],
+) -> anyhow::Result<u8> {
+    let mut inputs = pipeline::expand_inputs(&a.inputs)?;
+    if let Some(spec) = &a.shard {
+        let (k, n) = spec
+            .split_once('/')
+            .and_then(|(k, n)| Some((k.trim().parse().ok()?, n.trim().parse().ok()?)))
+            .ok_or_else(|| anyhow::anyhow!("--shard {spec:?}: expected K/N, e.g. 3/16"))?;
+        inputs = pipeline::shard(&inputs, k, n)?;
+    }
+    let jobs = a.jobs.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
+    let batch = pipeline::BatchOptions {
+        out_dir: out_dir.to_path_buf(),
+        jobs,
+        force: a.force,
+    };
+    let results = pipeline::process_batch(&inputs, opts, &batch, command_line)?;
+    let failed = results
+        .iter()
+        .filter(|(_, o)| matches!(o, pipeline::Outcome::Failed { .. }))
+        .count();
+    if a.json {
+        let rows: Vec<serde_json::Value> = results
+            .iter()
+            .map(|(p, o)| serde_json::json!({ "input": p, "outcome": o }))
+            .collect();
+        out(&format!("{}\n", serde_json::to_string_pretty(&rows)?))?;
+    }
+    let width = results
+        .iter()
+        .map(|(p, _)| p.display().to_string().len())
+        .max()
+        .unwrap_or(5)
+        .max(5);
+    eprintln!("{:<width$}  {:<9}  detail", "input", "status");
+    for (p, o) in &results {
+        let (status, detail) = match o {
+            pipeline::Outcome::Processed { summary } => (
+                "processed",
+                match summary.warnings.first() {
+                    None => format!("{} frames → {}", summary.frames, summary.output.display()),
+                    Some(w) => format!(
+                        "{} frames → {}; {} warning(s), first: {w}",
+                        summary.frames,
+                        summary.output.display(),
+                        summary.warnings.len()
+                    ),
+                },
+            ),
+            pipeline::Outcome::Skipped { reason } => ("skipped", reason.clone()),
+            pipeline::Outcome::Failed { reason } => ("failed", reason.clone()),
+        };
+        eprintln!("{:<width$}  {status:<9}  {detail}", p.display().to_string());
+    }
+    let processed = results
+        .iter()
+        .filter(|(_, o)| matches!(o, pipeline::Outcome::Processed { .. }))
+        .count();
+    eprintln!(
+        "{} inputs: {processed} processed, {} skipped, {failed} failed",
+        results.len(),
+        results.len() - processed - failed
+    );
+    Ok(if failed > 0 { 1 } else { 0 })
 }
 
 fn synth(a: SynthArgs) -> anyhow::Result<u8> {

@@ -370,15 +370,18 @@ fn provenance(
     let mut p = io::Provenance::new(command_line.iter().cloned()).with_input(input)?;
     let options = serde_json::to_value(opts).map_err(|e| Error::BadOption(e.to_string()))?;
     flatten_options("", &options, &mut p.options);
+    p.options.insert(
+        "lab_frame".into(),
+        format!(
+            "right-handed, z up, gravity (0, 0, -{}) m/s^2",
+            model::STANDARD_GRAVITY
+        ),
+    );
     p.options
-        .insert("lab_frame".into(), "right-handed, z up".into());
+        .insert("model_data_sha256".into(), model_data_sha256(opts)?);
     if let Some(m) = model {
         p.model_variant = Some(m.variant.clone());
         p.model_hash = Some(m.data_hash.clone());
-        p.options.insert(
-            "gravity_m_s2".into(),
-            format!("[{}, {}, {}]", m.gravity.x, m.gravity.y, m.gravity.z),
-        );
     }
     Ok(p)
 }
@@ -777,4 +780,149 @@ pub fn synth_to_file(
         .map(|(k, v)| (k.clone(), v.clone()))
         .collect();
     io::write_recording(output, &rec, &extra)
+}
+
+/// SHA-256 (hex) of the model data a run uses (the embedded standard model or `--model`),
+/// independent of the subject: what decides whether an output is still up to date.
+fn model_data_sha256(opts: &ProcessOptions) -> Result<String> {
+    use sha2::{Digest, Sha256};
+    let text = match &opts.model_file {
+        Some(p) => std::fs::read(p).map_err(|e| Error::io(p, e))?,
+        None => model::STANDARD_MODEL.as_bytes().to_vec(),
+    };
+    Ok(Sha256::digest(&text)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect())
+}
+
+/// How a batch of recordings is processed.
+#[derive(Debug, Clone)]
+pub struct BatchOptions {
+    /// Folder for the outputs (`<input stem>.loads.mcap`).
+    pub out_dir: PathBuf,
+    /// Files processed at once (one file per worker; each still in time order).
+    pub jobs: usize,
+    /// Reprocess even outputs that are up to date.
+    pub force: bool,
+}
+
+/// What became of one input of a batch.
+#[derive(Debug, Clone, Serialize)]
+#[serde(tag = "status", rename_all = "lowercase")]
+pub enum Outcome {
+    /// Processed; its summary.
+    Processed { summary: Box<Summary> },
+    /// Left alone: its output is newer and was made with the same model and options.
+    Skipped { reason: String },
+    /// It could not be processed; why.
+    Failed { reason: String },
+}
+
+/// The suffix of batch outputs; files with it are never taken as inputs.
+pub const OUTPUT_SUFFIX: &str = ".loads.mcap";
+
+/// Expand the command line's inputs: files as given, folders to their `*.mcap` files (not
+/// recursively, outputs of earlier batches left out); sorted and without duplicates, so that
+/// shares are stable across runs and machines.
+pub fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for p in inputs {
+        if p.is_dir() {
+            let entries = std::fs::read_dir(p).map_err(|e| Error::io(p, e))?;
+            for e in entries {
+                let e = e.map_err(|e| Error::io(p, e))?;
+                let path = e.path();
+                let name = path
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default();
+                if path.is_file() && name.ends_with(".mcap") && !name.ends_with(OUTPUT_SUFFIX) {
+                    out.push(path);
+                }
+            }
+        } else {
+            out.push(p.clone());
+        }
+    }
+    out.sort();
+    out.dedup();
+    Ok(out)
+}
+
+/// Share `k` of `n` (1-based) of a sorted list: every `n`-th path starting at `k − 1`. The `n`
+/// shares cover every path exactly once.
+pub fn shard(paths: &[PathBuf], k: usize, n: usize) -> Result<Vec<PathBuf>> {
+    if n == 0 || k == 0 || k > n {
+        return Err(Error::BadOption(format!(
+            "--shard {k}/{n}: K must be between 1 and N (N ≥ 1)"
+        )));
+    }
+    Ok(paths.iter().skip(k - 1).step_by(n).cloned().collect())
+}
+
+/// The output path of an input in a batch.
+pub fn batch_output(input: &Path, out_dir: &Path) -> PathBuf {
+    let stem = input
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "input".into());
+    out_dir.join(format!("{stem}{OUTPUT_SUFFIX}"))
+}
+
+/// Why an existing output is up to date (`Some(reason)`), or `None` if it must be made:
+/// it is newer than its input and its provenance records the same bodyload version, input
+/// size, model data and options as this run would.
+fn up_to_date(input: &Path, output: &Path, opts: &ProcessOptions) -> Option<String> {
+    let (mi, mo) = (
+        std::fs::metadata(input).ok()?,
+        std::fs::metadata(output).ok()?,
+    );
+    if mo.modified().ok()? < mi.modified().ok()? {
+        return None;
+    }
+    let records = io::read_metadata(output).ok()?;
+    let (_, prov) = records.iter().find(|(n, _)| n == "bodyload.provenance")?;
+    let want = provenance(input, opts, &[], None).ok()?.to_metadata();
+    let same = |key: &str| prov.get(key) == want.get(key);
+    (same("bodyload_version") && same("input_size_bytes") && same("options"))
+        .then(|| "up to date (newer than its input, same version, model and options)".to_string())
+}
+
+/// Process many recordings, `jobs` at a time; a broken file is reported and the rest go on.
+/// Returns each input with its outcome, in input order.
+pub fn process_batch(
+    inputs: &[PathBuf],
+    opts: &ProcessOptions,
+    batch: &BatchOptions,
+    command_line: &[String],
+) -> Result<Vec<(PathBuf, Outcome)>> {
+    use rayon::prelude::*;
+    if !batch.out_dir.is_dir() {
+        return Err(Error::BadOption(format!(
+            "--out-dir {}: not a folder (create it first)",
+            batch.out_dir.display()
+        )));
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(batch.jobs.max(1))
+        .build()
+        .map_err(|e| Error::BadOption(format!("--jobs {}: {e}", batch.jobs)))?;
+    let run = |input: &PathBuf| -> Outcome {
+        let output = batch_output(input, &batch.out_dir);
+        if !batch.force {
+            if let Some(reason) = up_to_date(input, &output, opts) {
+                return Outcome::Skipped { reason };
+            }
+        }
+        match process(input, &output, opts, command_line, &NoProgress) {
+            Ok(summary) => Outcome::Processed {
+                summary: Box::new(summary),
+            },
+            Err(e) => Outcome::Failed {
+                reason: e.to_string(),
+            },
+        }
+    };
+    Ok(pool.install(|| inputs.par_iter().map(|p| (p.clone(), run(p))).collect()))
 }

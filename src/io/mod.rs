@@ -22,5 +22,5 @@ mod write;
 
 pub use inspect::{inspect, ChannelSummary, Inspection, MetadataRecord};
 pub use provenance::Provenance;
-pub use read::{read_recording, require_channels, ReadOptions};
+pub use read::{read_metadata, read_recording, require_channels, ReadOptions};
 pub use write::{write_recording, ChannelId, OutputWriter, CHUNK_SIZE, ZSTD_LEVEL};

@@ -181,6 +181,12 @@ pub fn read_recording(path: &Path, opts: &ReadOptions) -> Result<Recording> {
     Ok(rec)
 }
 
+/// Every metadata record of an MCAP file (name and key/value map), in file order — e.g. to
+/// read an output's `bodyload.provenance` without decoding its messages' channels.
+pub fn read_metadata(path: &Path) -> Result<Vec<(String, BTreeMap<String, String>)>> {
+    Ok(scan::scan(path, CrcPolicy::Warn)?.metadata)
+}
+
 /// Check that a recording has the channels a job needs; the error lists the topics the file
 /// has (it re-reads the file's channel list, only when something is missing).
 pub fn require_channels(rec: &Recording, need_markers: bool, need_plates: bool) -> Result<()> {

@@ -1,0 +1,129 @@
+//! Whole archives (issue 7 item 5): a folder in, outputs beside each other, broken files
+//! reported without stopping the rest, up-to-date outputs skipped, deterministic shares.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bodyload(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_bodyload"))
+        .args(args)
+        .output()
+        .expect("the bodyload binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn synth(path: &Path, seed: &str) {
+    let o = bodyload(&[
+        "synth",
+        "--motion",
+        "analytic",
+        "--duration",
+        "1",
+        "--seed",
+        seed,
+        "-o",
+        path.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+/// A folder with two good recordings, one cut off in the middle and one that is not MCAP at
+/// all: the good ones are processed, the cut one is processed from the messages before the
+/// cut with its truncation warning in the table, the non-MCAP one is reported as failed with
+/// the reason, and the exit code is 1. A second run skips the three up-to-date outputs and
+/// reports the broken file again.
+#[test]
+fn folder_with_broken_files_processes_the_rest_and_skips_what_is_up_to_date() {
+    let dir = tempfile::tempdir().unwrap();
+    let inputs = dir.path().join("in");
+    let outputs = dir.path().join("out");
+    std::fs::create_dir_all(&inputs).unwrap();
+    std::fs::create_dir_all(&outputs).unwrap();
+    synth(&inputs.join("a.mcap"), "1");
+    synth(&inputs.join("b.mcap"), "2");
+    synth(&inputs.join("cut.mcap"), "3");
+    let bytes = std::fs::read(inputs.join("cut.mcap")).unwrap();
+    std::fs::write(inputs.join("cut.mcap"), &bytes[..bytes.len() / 2]).unwrap();
+    std::fs::write(inputs.join("notes.mcap"), b"not a recording").unwrap();
+
+    let run = || {
+        bodyload(&[
+            "process",
+            inputs.to_str().unwrap(),
+            "--out-dir",
+            outputs.to_str().unwrap(),
+            "--jobs",
+            "2",
+        ])
+    };
+    let o = run();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("4 inputs: 3 processed, 0 skipped, 1 failed"),
+        "{err}"
+    );
+    assert!(
+        err.contains("notes.mcap") && err.contains("not a readable MCAP"),
+        "{err}"
+    );
+    assert!(
+        err.contains("truncat"),
+        "the cut file's warning is shown: {err}"
+    );
+    for name in ["a", "b", "cut"] {
+        assert!(
+            outputs.join(format!("{name}.loads.mcap")).exists(),
+            "{name}"
+        );
+    }
+    assert!(!outputs.join("notes.loads.mcap").exists());
+
+    let o = run();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("4 inputs: 0 processed, 3 skipped, 1 failed"),
+        "{err}"
+    );
+
+    // A changed option makes the outputs stale again.
+    let o = bodyload(&[
+        "process",
+        inputs.join("a.mcap").to_str().unwrap(),
+        "--out-dir",
+        outputs.to_str().unwrap(),
+        "--cutoff",
+        "5",
+    ]);
+    assert!(
+        stderr(&o).contains("1 inputs: 1 processed"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+/// `--shard K/N`: the N shares of a sorted folder cover every file exactly once, whatever N.
+#[test]
+fn shards_cover_every_file_exactly_once() {
+    let dir = tempfile::tempdir().unwrap();
+    for i in 0..7 {
+        std::fs::write(dir.path().join(format!("s{i}.mcap")), b"x").unwrap();
+    }
+    std::fs::write(dir.path().join("old.loads.mcap"), b"x").unwrap();
+    let all = bodyload::pipeline::expand_inputs(&[dir.path().to_path_buf()]).unwrap();
+    assert_eq!(all.len(), 7, "outputs of earlier batches are not inputs");
+    for n in 1..=8 {
+        let mut seen: Vec<PathBuf> = Vec::new();
+        for k in 1..=n {
+            seen.extend(bodyload::pipeline::shard(&all, k, n).unwrap());
+        }
+        seen.sort();
+        assert_eq!(seen, all, "{n} shares");
+    }
+    assert!(bodyload::pipeline::shard(&all, 0, 3).is_err());
+    assert!(bodyload::pipeline::shard(&all, 4, 3).is_err());
+}
