@@ -1,9 +1,9 @@
 //! The recursive Newton–Euler pass (Eq. 2–3) in the lab frame, allocation-free per frame.
 
-use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Vector3};
 
 use super::passive::cardan_rates_from_matrix;
-use crate::kinematics::angles_from_rotation;
+use crate::kinematics::angles_from_matrix;
 use crate::model::{passive_torque, Model, Segment};
 use crate::{Error, Result};
 
@@ -261,8 +261,7 @@ pub fn inverse_dynamics(
         if has_passive || out.all_angles {
             // Rotation from rest in the parent's frame, q = Tpᵀ·Tc·restᵀ (crate::kinematics).
             let r_rel = tp.tr_mul(&m.rotation) * out.rest_t[j];
-            let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r_rel));
-            angles = angles_from_rotation(&q);
+            angles = angles_from_matrix(&r_rel);
             let omega_rel = tp.tr_mul(&(m.omega - mp.omega));
             rates = cardan_rates_from_matrix(&r_rel, &angles, &omega_rel);
             for k in 0..3 {

@@ -80,10 +80,15 @@ pub fn rotation_from_angles(angles: [f64; 3]) -> UnitQuaternion<f64> {
 
 /// The inverse of [`rotation_from_angles`] (adduction in [−π/2, π/2]).
 pub fn angles_from_rotation(q: &UnitQuaternion<f64>) -> [f64; 3] {
+    let r: Rotation3<f64> = q.to_rotation_matrix();
+    angles_from_matrix(r.matrix())
+}
+
+/// [`angles_from_rotation`] for a rotation matrix (no quaternion round trip: the dynamics
+/// calls it per joint per frame).
+pub fn angles_from_matrix(m: &nalgebra::Matrix3<f64>) -> [f64; 3] {
     // R = Ry(a)Rx(b)Rz(c) has R12 = −sin b, R02 = sin a cos b, R22 = cos a cos b,
     // R10 = cos b sin c, R11 = cos b cos c.
-    let r: Rotation3<f64> = q.to_rotation_matrix();
-    let m = r.matrix();
     let b = (-m[(1, 2)]).clamp(-1.0, 1.0).asin();
     if m[(1, 0)].hypot(m[(1, 1)]) < 1e-12 {
         // Gimbal lock (cos b = 0): only a ± c is defined; put it all in flexion.
