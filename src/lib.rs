@@ -30,6 +30,7 @@
 
 pub mod channels;
 pub mod condition;
+pub mod diff;
 pub mod dynamics;
 pub mod energy;
 pub mod error;

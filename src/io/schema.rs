@@ -99,6 +99,12 @@ schema!(
     "bodyload.MuscleLeverArms",
     "output/bodyload.MuscleLeverArms.schema.json"
 );
+schema!(
+    DIFFERENCE,
+    DIFFERENCE_SCHEMA,
+    "bodyload.Difference",
+    "output/bodyload.Difference.schema.json"
+);
 // Metadata records (the schema describes the record's key/value map).
 schema!(
     SUBJECT,
@@ -185,6 +191,11 @@ pub const ALL: &[(&str, &str, &str)] = &[
         MUSCLE_LEVER_ARMS,
         "output/bodyload.MuscleLeverArms.schema.json",
         MUSCLE_LEVER_ARMS_SCHEMA,
+    ),
+    (
+        DIFFERENCE,
+        "output/bodyload.Difference.schema.json",
+        DIFFERENCE_SCHEMA,
     ),
     (
         SUBJECT,
