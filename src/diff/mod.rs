@@ -590,9 +590,20 @@ impl fmt::Display for DiffReport {
         }
         for (name, list) in [("A", &self.only_in_a), ("B", &self.only_in_b)] {
             if !list.is_empty() {
-                writeln!(f, "only in {name} ({}):", list.len())?;
+                // Grouped as topic: entities (a removed joint is one name, not six paths).
+                writeln!(f, "only in {name} ({} fields):", list.len())?;
+                let mut groups: Vec<(&str, Vec<&str>)> = Vec::new();
                 for p in list {
-                    writeln!(f, "  {p}")?;
+                    let (topic, rest) = p.split_once('.').unwrap_or((p.as_str(), ""));
+                    let entity = rest.split(['.', '[']).next().unwrap_or("");
+                    match groups.iter_mut().find(|(t, _)| *t == topic) {
+                        Some((_, es)) if es.contains(&entity) => {}
+                        Some((_, es)) => es.push(entity),
+                        None => groups.push((topic, vec![entity])),
+                    }
+                }
+                for (topic, es) in groups {
+                    writeln!(f, "  {topic}: {}", es.join(", "))?;
                 }
             }
         }
