@@ -293,7 +293,7 @@ fn compare_field(
             d.at_s = at;
         }
         d.correlation = pearson(&pairs);
-        d.within_tolerance = d.missing_one_side == 0 && !(d.max_abs > tol);
+        d.within_tolerance = d.missing_one_side == 0 && (d.max_abs.is_nan() || d.max_abs <= tol);
         if let Some(delta) = delta {
             *delta = out;
         }
@@ -356,7 +356,7 @@ pub(crate) fn compare(
     opts: &DiffOptions,
     keep: bool,
 ) -> Result<(DiffReport, Vec<ChannelDelta>)> {
-    if !(opts.tolerance >= 0.0) {
+    if opts.tolerance.is_nan() || opts.tolerance < 0.0 {
         return Err(Error::BadOption(format!(
             "--tolerance {}: must be a non-negative number",
             opts.tolerance

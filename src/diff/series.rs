@@ -84,6 +84,9 @@ impl FileData {
     }
 }
 
+/// Per topic: schema name and (log time, JSON bytes) of each message.
+type RawChannels = BTreeMap<String, (String, Vec<(u64, Vec<u8>)>)>;
+
 fn mcap_error(path: &Path, e: mcap::McapError) -> Error {
     Error::Mcap {
         path: path.to_path_buf(),
@@ -102,7 +105,7 @@ pub(crate) fn read_file(path: &Path) -> Result<FileData> {
     // schema id → name; channel id → (topic, schema name, message encoding).
     let mut schemas: HashMap<u16, String> = HashMap::new();
     let mut channels: HashMap<u16, (String, String, String)> = HashMap::new();
-    let mut raw: BTreeMap<String, (String, Vec<(u64, Vec<u8>)>)> = BTreeMap::new();
+    let mut raw: RawChannels = BTreeMap::new();
     let mut not_json = Vec::new();
     let mut provenance = None;
     let mut first_ns: Option<u64> = None;
