@@ -48,6 +48,14 @@ bodyload process session.mcap -o out.mcap --rate 200 --cutoff 8 --variant gait\n
 bodyload process session.mcap -o out.mcap --topics markers=/vicon/markers --topics plate=/fp/left"
     )]
     Process(ProcessArgs),
+    /// Compare the derived channels of two outputs (e.g. two model variants) field by field.
+    #[command(
+        after_help = "Exit codes (like diff): 0 the same within --tolerance, 1 different, 2 error.\n\n\
+Examples:\n  bodyload diff whole.mcap gait.mcap\n  \
+bodyload diff a.mcap b.mcap --topics /joint/torque --json\n  \
+bodyload diff a.mcap b.mcap --out delta.mcap   # difference channels (b − a) for Foxglove"
+    )]
+    Diff(DiffArgs),
     /// Summarise an MCAP file: channels, schemas, counts, rates, gaps, metadata.
     Inspect {
         /// The MCAP file.
@@ -138,6 +146,31 @@ struct ProcessArgs {
     #[arg(long)]
     geometry: bool,
     /// Print the run summary as JSON on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct DiffArgs {
+    /// The first output (its clock is the common one).
+    a: PathBuf,
+    /// The second output (resampled onto A's clock where the clocks differ).
+    b: PathBuf,
+    /// Largest absolute difference per value that still counts as the same, in the field's
+    /// own SI unit.
+    #[arg(long, default_value_t = 1e-9)]
+    tolerance: f64,
+    /// Compare only these topics (repeatable or comma-separated) [default: every derived
+    /// channel].
+    #[arg(long, value_delimiter = ',')]
+    topics: Vec<String>,
+    /// Also compare the input channels.
+    #[arg(long)]
+    include_inputs: bool,
+    /// Write the difference channels (b − a, on A's clock) to this MCAP.
+    #[arg(long, value_name = "D.mcap")]
+    out: Option<PathBuf>,
+    /// Print the report as JSON.
     #[arg(long)]
     json: bool,
 }
@@ -266,6 +299,7 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
         }
         Command::Synth(args) => synth(args),
         Command::Import(args) => import(args),
+        Command::Diff(args) => diff(args),
         Command::Model(cmd) => model(cmd),
     }
 }
@@ -399,6 +433,24 @@ fn batch(
         results.len() - processed - failed
     );
     Ok(if failed > 0 { 1 } else { 0 })
+}
+
+fn diff(a: DiffArgs) -> anyhow::Result<u8> {
+    let opts = bodyload::diff::DiffOptions {
+        tolerance: a.tolerance,
+        topics: a.topics,
+        include_inputs: a.include_inputs,
+    };
+    let report = match &a.out {
+        Some(out) => bodyload::diff::write_difference(&a.a, &a.b, &opts, out)?,
+        None => bodyload::diff::diff_files(&a.a, &a.b, &opts)?,
+    };
+    if a.json {
+        out(&format!("{}\n", serde_json::to_string_pretty(&report)?))?;
+    } else {
+        out(&report.to_string())?;
+    }
+    Ok(if report.same { 0 } else { 1 })
 }
 
 fn synth(a: SynthArgs) -> anyhow::Result<u8> {

@@ -370,3 +370,28 @@ fn opensim_walking_trial_imports_and_processes() {
             >= 150
     );
 }
+
+/// `bodyload diff` exits like diff(1): 0 for a file against itself, 1 for two variants
+/// (whole-body vs gait differ at the lumbar joint and the gait model lacks the arm joints,
+/// listed apart), 2 for an unreadable file.
+#[test]
+fn diff_exit_codes_follow_diff() {
+    let dir = tempfile::tempdir().unwrap();
+    let (w, g) = (dir.path().join("w.mcap"), dir.path().join("g.mcap"));
+    process_json(&fixture("walking.mcap"), &w, &[]);
+    process_json(&fixture("walking.mcap"), &g, &["--variant", "gait"]);
+    let o = bodyload(&["diff", w.to_str().unwrap(), w.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let o = bodyload(&["diff", w.to_str().unwrap(), g.to_str().unwrap(), "--json"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let only_a = report["only_in_a"].to_string();
+    assert!(only_a.contains("elbow_r"), "{only_a}");
+    let o = bodyload(&[
+        "diff",
+        w.to_str().unwrap(),
+        dir.path().join("none.mcap").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("none.mcap"), "{}", stderr(&o));
+}
