@@ -43,6 +43,7 @@ pub mod pipeline;
 pub mod recording;
 pub mod recruitment;
 pub mod synth;
+pub mod tension;
 
 pub use error::{Error, Result, Warning};
 
