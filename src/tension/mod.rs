@@ -64,6 +64,14 @@
 //! error naming the frame time. A solver that does not converge is not: the group reports its
 //! status ([`Status::MaxIterations`] / [`Status::Failed`]), its q stays finite and the reserve
 //! closes the balance; the frame continues. Nothing in a [`TensionFrame`] is NaN.
+//!
+//! ## Known limitation: the explicit state update can oscillate
+//! Using the previous step's lengths (§2.5) is an explicit scheme. For short-fibred,
+//! long-tendoned muscles (soleus: `L̄^M` 4.3 cm, `L̄^T` 33 cm) a large tension stretches the
+//! tendon (Eq. 18) by a good part of the fibre length, so the next frame's fibre is short and
+//! fast-shortening (low `k`, low `h`), the muscle drops out, the tendon recoils, and so on: on
+//! the synthetic walk at 100 Hz the soleus alternates between ~0 and ~5 kN from frame to frame
+//! in mid-to-late stance (ξ 0.45 ↔ 0.85, `L̇^CE` ±1.4 m/s). Reported, not damped here.
 
 // Per-axis kernels over parallel arrays read clearest with index loops.
 #![allow(clippy::needless_range_loop)]
