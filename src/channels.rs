@@ -26,6 +26,21 @@ pub const PLATE_LOADS: &str = "/plates/load";
 pub const MUSCLE_LENGTH: &str = "/muscle/length";
 /// Muscle lever arms about each joint crossed, on the joint's axes (Eq. 4–5), m.
 pub const MUSCLE_LEVER_ARM: &str = "/muscle/lever_arm";
+/// Muscle tensions F^T (Eq. 16), N.
+pub const MUSCLE_TENSION: &str = "/muscle/tension";
+/// Muscle active states q (Eq. 10), 0–1.
+pub const MUSCLE_ACTIVATION: &str = "/muscle/activation";
+/// Muscle lengths: musculotendon, fibre and contractile lengths (m) and contractile velocity
+/// (m/s) (Eq. 17–20).
+pub const MUSCLE_STATE: &str = "/muscle/state";
+/// Per-muscle energy rates: maintenance heat, shortening heat, mechanical work (Eq. 27–29), W.
+pub const MUSCLE_ENERGY_RATE: &str = "/muscle/energy_rate";
+/// Whole-body energy: rates (W, W/kg, with the basal term, Eq. 26, 30) and running integrals (J).
+pub const ENERGY: &str = "/energy/metabolic";
+/// The torque the recruited muscles make about each joint, beside `/joint/muscle_torque`.
+pub const JOINT_RECRUITED_TORQUE: &str = "/joint/recruited_torque";
+/// Recruitment quality per chain group: status, iterations, KKT residual, reserve torques.
+pub const QUALITY_RECRUITMENT: &str = "/quality/recruitment";
 /// Joint reaction forces (lab frame, on the distal segment from the proximal one).
 pub const JOINT_FORCE: &str = "/joint/force";
 /// Net joint torques (lab frame and anatomical axes).

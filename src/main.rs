@@ -141,6 +141,11 @@ struct ProcessArgs {
     /// Force-plate load threshold, N: below it a plate carries no load.
     #[arg(long, value_name = "N", default_value_t = 20.0)]
     plate_threshold: f64,
+    /// Muscle tensions and energy (Eq. 10–32): `on` adds the muscle stage to the fold
+    /// (tensions, active states, lengths, energy, recruitment quality); `off` keeps the cheaper
+    /// inverse-dynamics-only run. Off by default while the stage's known issues are open.
+    #[arg(long, value_name = "on|off", default_value = "off", value_parser = ["on", "off"])]
+    recruitment: String,
     /// Also write every muscle's musculotendon length and lever arms per frame
     /// (/muscle/length, /muscle/lever_arm).
     #[arg(long)]
@@ -327,6 +332,8 @@ fn process(a: ProcessArgs) -> anyhow::Result<u8> {
         sex: a.subject.sex,
         plate_threshold: a.plate_threshold,
         geometry: a.geometry,
+        recruitment: a.recruitment == "on",
+        tension: Default::default(),
     };
     let command_line: Vec<String> = std::env::args().collect();
     if let Some(out_dir) = &a.out_dir {

@@ -59,6 +59,11 @@ pub struct ProcessOptions {
     pub plate_threshold: f64,
     /// Write muscle lengths and lever arms per frame.
     pub geometry: bool,
+    /// Solve muscle tensions and energy (the muscle stage of the fold) — off by default while
+    /// its known issues are open (see the README).
+    pub recruitment: bool,
+    /// Options of the muscle stage.
+    pub tension: crate::tension::TensionOptions,
 }
 
 impl Default for ProcessOptions {
@@ -73,6 +78,8 @@ impl Default for ProcessOptions {
             sex: None,
             plate_threshold: 20.0,
             geometry: false,
+            recruitment: false,
+            tension: crate::tension::TensionOptions::default(),
         }
     }
 }
@@ -139,6 +146,9 @@ pub struct Summary {
     pub gaps_left: usize,
     /// Largest root residual force over body weight (when dynamics ran).
     pub max_residual_force_bw: Option<f64>,
+    /// The muscle stage's run summary: reserves, solver failures, energy (with
+    /// `--recruitment on`).
+    pub tension: Option<crate::tension::TensionSummary>,
     /// Everything noticed along the way.
     pub warnings: Vec<Warning>,
 }
@@ -166,6 +176,21 @@ impl std::fmt::Display for Summary {
         }
         if let Some(r) = self.max_residual_force_bw {
             writeln!(f, "  largest root residual force: {r:.3e} × body weight")?;
+        }
+        if let Some(t) = &self.tension {
+            let reserve_frames: usize = t.groups.iter().map(|g| g.frames_with_reserve).sum();
+            writeln!(
+                f,
+                "  muscles: {} group-frames needed reserve torques, {} solver failures; energy {:.1} J, mean {:.1} W ({:.2} W/kg)",
+                reserve_frames, t.solver_failures, t.total_energy_j, t.mean_rate_w, t.mean_rate_w_per_kg
+            )?;
+            if let Some(p) = &t.largest_reserve {
+                writeln!(
+                    f,
+                    "  largest reserve torque: {:.2} N·m at {} ({}) t = {:.3} s",
+                    p.torque, p.dof, p.group, p.time
+                )?;
+            }
         }
         Ok(())
     }
@@ -208,6 +233,7 @@ pub fn process(
         gaps_filled: cond.gaps.iter().filter(|g| g.filled).count(),
         gaps_left: cond.gaps.iter().filter(|g| !g.filled).count(),
         max_residual_force_bw: None,
+        tension: None,
         warnings: Vec::new(),
     };
 
@@ -539,6 +565,66 @@ fn fold_dynamics(
     };
     let mut poses_lab = vec![nalgebra::Isometry3::identity(); model.segments.len()];
 
+    // The muscle stage (Eq. 10–32), when asked for: it carries the muscle state from frame
+    // to frame, so the frames must come in time order (they do: the analysis clock).
+    let mut tension = match opts.recruitment {
+        true => Some(crate::tension::TensionStage::new(
+            model,
+            model.total_mass(),
+            &opts.tension,
+        )?),
+        false => None,
+    };
+    // Group names and their degrees of freedom, for the quality channel.
+    let group_info: Vec<(&'static str, Vec<String>)> = tension
+        .as_ref()
+        .map(|st| {
+            st.groups()
+                .map(|g| (g.group.name(), g.dof_names.clone()))
+                .collect()
+        })
+        .unwrap_or_default();
+    let tension_channels = match &tension {
+        Some(_) => Some([
+            writer.add_channel(
+                channels::MUSCLE_TENSION,
+                io::schema::MUSCLE_SCALARS,
+                io::schema::MUSCLE_SCALARS_SCHEMA,
+            )?,
+            writer.add_channel(
+                channels::MUSCLE_ACTIVATION,
+                io::schema::MUSCLE_SCALARS,
+                io::schema::MUSCLE_SCALARS_SCHEMA,
+            )?,
+            writer.add_channel(
+                channels::MUSCLE_STATE,
+                io::schema::MUSCLE_STATES,
+                io::schema::MUSCLE_STATES_SCHEMA,
+            )?,
+            writer.add_channel(
+                channels::MUSCLE_ENERGY_RATE,
+                io::schema::MUSCLE_ENERGY_RATES,
+                io::schema::MUSCLE_ENERGY_RATES_SCHEMA,
+            )?,
+            writer.add_channel(
+                channels::ENERGY,
+                io::schema::ENERGY,
+                io::schema::ENERGY_SCHEMA,
+            )?,
+            writer.add_channel(
+                channels::JOINT_RECRUITED_TORQUE,
+                io::schema::JOINT_AXIS_TORQUES,
+                io::schema::JOINT_AXIS_TORQUES_SCHEMA,
+            )?,
+            writer.add_channel(
+                channels::QUALITY_RECRUITMENT,
+                io::schema::RECRUITMENT_QUALITY,
+                io::schema::RECRUITMENT_QUALITY_SCHEMA,
+            )?,
+        ]),
+        None => None,
+    };
+
     let mut frame = DynamicsFrame::new(model)?;
     let mut motion = vec![
         SegmentMotion::at_rest(nalgebra::Matrix3::identity(), Vector3::zeros());
@@ -679,15 +765,82 @@ fn fold_dynamics(
             .close();
         writer.write(ch_quality, time, json.finish().as_bytes())?;
 
-        if let (Some(g), Some(gf), Some((ch_len, ch_lever))) =
-            (&geometry, geo_frame.as_mut(), geo_channels)
-        {
+        if geometry.is_some() || tension.is_some() {
             for (pose, m) in poses_lab.iter_mut().zip(&motion) {
                 *pose = nalgebra::Isometry3::from_parts(
                     m.origin.into(),
                     nalgebra::UnitQuaternion::from_matrix(&m.rotation),
                 );
             }
+        }
+        if let (Some(stage), Some(ch)) = (tension.as_mut(), tension_channels) {
+            let tf = stage.step(t, &poses_lab, &frame)?;
+            let names = &model.muscles;
+            for (c, values) in [(ch[0], &tf.tension), (ch[1], &tf.q)] {
+                json.clear();
+                for (m, v) in names.iter().zip(values.iter()) {
+                    json.num(&m.name, *v);
+                }
+                writer.write(c, time, json.finish().as_bytes())?;
+            }
+            json.clear();
+            for (i, m) in names.iter().enumerate() {
+                json.open(&m.name)
+                    .num("length", tf.mt_length[i])
+                    .num("fibre_length", tf.fibre_length[i])
+                    .num("contractile_length", tf.ce_length[i])
+                    .num("contractile_velocity", tf.ce_velocity[i])
+                    .close();
+            }
+            writer.write(ch[2], time, json.finish().as_bytes())?;
+            json.clear();
+            for (i, m) in names.iter().enumerate() {
+                let e = &tf.energy[i];
+                json.open(&m.name)
+                    .num("maintenance", e.maintenance)
+                    .num("shortening", e.shortening)
+                    .num("work", e.work)
+                    .close();
+            }
+            writer.write(ch[3], time, json.finish().as_bytes())?;
+            json.clear();
+            json.open("rate")
+                .num("total", tf.total_rate)
+                .num("per_kg", tf.total_rate_per_kg)
+                .num("muscles", tf.muscle_rate)
+                .num("basal", tf.basal_rate)
+                .close();
+            json.open("cumulative")
+                .num("total", tf.energy_total)
+                .num("per_kg", tf.energy_total_per_kg)
+                .close();
+            writer.write(ch[4], time, json.finish().as_bytes())?;
+            json.clear();
+            for (j, joint) in model.joints.iter().enumerate() {
+                json.open(&joint.name);
+                for a in Axis::ALL {
+                    json.num(a.name(), tf.joint_muscle[j][a as usize]);
+                }
+                json.close();
+            }
+            writer.write(ch[5], time, json.finish().as_bytes())?;
+            json.clear();
+            for ((group, dof_names), g) in group_info.iter().zip(&tf.groups) {
+                json.open(group)
+                    .str("status", status_name(g.status))
+                    .num("iterations", g.iterations as f64)
+                    .num("kkt_residual", g.kkt_residual)
+                    .open("reserve");
+                for (name, r) in dof_names.iter().zip(&g.reserve) {
+                    json.num(name, *r);
+                }
+                json.close().close();
+            }
+            writer.write(ch[6], time, json.finish().as_bytes())?;
+        }
+        if let (Some(g), Some(gf), Some((ch_len, ch_lever))) =
+            (&geometry, geo_frame.as_mut(), geo_channels)
+        {
             g.compute(&poses_lab, gf)?;
             json.clear();
             for (i, muscle) in model.muscles.iter().enumerate() {
@@ -726,6 +879,20 @@ fn fold_dynamics(
         for topic in [channels::MUSCLE_LENGTH, channels::MUSCLE_LEVER_ARM] {
             *summary.channels.entry(topic.to_string()).or_default() += n;
         }
+    }
+    if let Some(stage) = &tension {
+        for topic in [
+            channels::MUSCLE_TENSION,
+            channels::MUSCLE_ACTIVATION,
+            channels::MUSCLE_STATE,
+            channels::MUSCLE_ENERGY_RATE,
+            channels::ENERGY,
+            channels::JOINT_RECRUITED_TORQUE,
+            channels::QUALITY_RECRUITMENT,
+        ] {
+            *summary.channels.entry(topic.to_string()).or_default() += n;
+        }
+        summary.tension = Some(stage.summary());
     }
     summary.max_residual_force_bw = Some(max_residual);
     Ok(())
@@ -925,4 +1092,15 @@ pub fn process_batch(
         }
     };
     Ok(pool.install(|| inputs.par_iter().map(|p| (p.clone(), run(p))).collect()))
+}
+
+/// The recruitment status as written in `/quality/recruitment`.
+fn status_name(s: crate::recruitment::Status) -> &'static str {
+    use crate::recruitment::Status;
+    match s {
+        Status::Optimal => "optimal",
+        Status::ReserveUsed => "reserve_used",
+        Status::MaxIterations => "max_iterations",
+        Status::Failed => "failed",
+    }
 }

@@ -395,3 +395,41 @@ fn diff_exit_codes_follow_diff() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("none.mcap"), "{}", stderr(&o));
 }
+
+/// `--recruitment on` adds the muscle stage to the fold: tensions, active states, muscle
+/// lengths, energy and recruitment quality for every frame, no NaN in any of them (the JSON
+/// would carry `null`), and an energy rate that is at least the basal term (Eq. 30:
+/// 0.685·75 + 29.8 = 81.2 W for the synthetic 75 kg subject) because every muscle term of
+/// Eq. 26 is ≥ 0.
+#[test]
+fn recruitment_on_writes_tensions_and_energy() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.mcap");
+    let summary = process_json(
+        &fixture("walking.mcap"),
+        &out,
+        &["--recruitment", "on", "--variant", "gait"],
+    );
+    for topic in [
+        "/muscle/tension",
+        "/muscle/activation",
+        "/muscle/state",
+        "/muscle/energy_rate",
+        "/energy/metabolic",
+        "/joint/recruited_torque",
+        "/quality/recruitment",
+    ] {
+        assert_eq!(summary["channels"][topic], 301, "{topic}");
+    }
+    let t = &summary["tension"];
+    assert_eq!(t["solver_failures"], 0);
+    let mean_w = t["mean_rate_w"].as_f64().unwrap();
+    assert!(mean_w >= 0.685 * 75.0 + 29.8 - 1e-9, "mean rate {mean_w} W");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/official_reader.py");
+    let o = Command::new("python3")
+        .arg(&script)
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+}

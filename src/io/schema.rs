@@ -105,6 +105,36 @@ schema!(
     "bodyload.Difference",
     "output/bodyload.Difference.schema.json"
 );
+schema!(
+    MUSCLE_SCALARS,
+    MUSCLE_SCALARS_SCHEMA,
+    "bodyload.MuscleScalars",
+    "output/bodyload.MuscleScalars.schema.json"
+);
+schema!(
+    MUSCLE_STATES,
+    MUSCLE_STATES_SCHEMA,
+    "bodyload.MuscleStates",
+    "output/bodyload.MuscleStates.schema.json"
+);
+schema!(
+    MUSCLE_ENERGY_RATES,
+    MUSCLE_ENERGY_RATES_SCHEMA,
+    "bodyload.MuscleEnergyRates",
+    "output/bodyload.MuscleEnergyRates.schema.json"
+);
+schema!(
+    ENERGY,
+    ENERGY_SCHEMA,
+    "bodyload.Energy",
+    "output/bodyload.Energy.schema.json"
+);
+schema!(
+    RECRUITMENT_QUALITY,
+    RECRUITMENT_QUALITY_SCHEMA,
+    "bodyload.RecruitmentQuality",
+    "output/bodyload.RecruitmentQuality.schema.json"
+);
 // Metadata records (the schema describes the record's key/value map).
 schema!(
     SUBJECT,
@@ -196,6 +226,27 @@ pub const ALL: &[(&str, &str, &str)] = &[
         DIFFERENCE,
         "output/bodyload.Difference.schema.json",
         DIFFERENCE_SCHEMA,
+    ),
+    (
+        MUSCLE_SCALARS,
+        "output/bodyload.MuscleScalars.schema.json",
+        MUSCLE_SCALARS_SCHEMA,
+    ),
+    (
+        MUSCLE_STATES,
+        "output/bodyload.MuscleStates.schema.json",
+        MUSCLE_STATES_SCHEMA,
+    ),
+    (
+        MUSCLE_ENERGY_RATES,
+        "output/bodyload.MuscleEnergyRates.schema.json",
+        MUSCLE_ENERGY_RATES_SCHEMA,
+    ),
+    (ENERGY, "output/bodyload.Energy.schema.json", ENERGY_SCHEMA),
+    (
+        RECRUITMENT_QUALITY,
+        "output/bodyload.RecruitmentQuality.schema.json",
+        RECRUITMENT_QUALITY_SCHEMA,
     ),
     (
         SUBJECT,
