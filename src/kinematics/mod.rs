@@ -17,6 +17,10 @@
 //! rotation. The adduction angle is kept in (−π/2, π/2): at ±π/2 (gimbal lock) flexion and
 //! rotation are not separable and the decomposition puts all of it in flexion.
 
+pub mod calibrate;
+pub mod ik;
+pub mod protocol;
+
 use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 use crate::model::Model;

@@ -8,6 +8,7 @@
 //! [`SynthOptions::seed`], so a seed gives the same recording on every machine.
 
 pub mod analytic;
+pub mod markers;
 mod noise;
 pub mod walking;
 
