@@ -40,8 +40,9 @@ use crate::{Error, Result};
 pub struct IkOptions {
     /// Most Gauss–Newton iterations per frame (default 30).
     pub max_iterations: usize,
-    /// Convergence: the largest parameter increment of an iteration, rad or m (default 1e-6:
-    /// 0.00006° and 1 µm, far below marker accuracy).
+    /// Convergence: the largest parameter increment of an iteration, rad or m (default 1e-5:
+    /// 0.0006° and 10 µm; the error left after such a Gauss–Newton step is of the order of
+    /// its square).
     pub tolerance: f64,
     /// Weight μ of the prior towards the previous frame on under-determined segments,
     /// m²/rad² (default 1e-4: one radian costs as much as a 1 cm marker error).
@@ -58,7 +59,7 @@ impl Default for IkOptions {
     fn default() -> Self {
         IkOptions {
             max_iterations: 30,
-            tolerance: 1e-6,
+            tolerance: 1e-5,
             prior_weight: 1e-4,
             min_markers: 3,
             warm_start: true,
@@ -499,19 +500,8 @@ impl<'a> IkSolver<'a> {
             let (r1, q1) = &self.prev[0];
             self.ref_root = *r1;
             self.ref_q.copy_from_slice(q1);
-            if self.n_prev >= 2 {
-                // Constant angular and linear velocity over one frame.
-                let (r2, q2) = &self.prev[1];
-                let rot = (r1.rotation * r2.rotation.inverse()) * r1.rotation;
-                let t = r1.translation.vector * 2.0 - r2.translation.vector;
-                self.root = Isometry3::from_parts(Translation3::from(t), rot);
-                for ((q, a), b) in self.q.iter_mut().zip(q1).zip(q2) {
-                    *q = (a * b.inverse()) * a;
-                }
-            } else {
-                self.root = *r1;
-                self.q.copy_from_slice(q1);
-            }
+            self.root = *r1;
+            self.q.copy_from_slice(q1);
         }
         fk_into(self.model, &self.root, &self.q, &mut self.poses);
         let mut cost = self.cost(&self.root, &self.q, &self.poses, measured);
@@ -555,7 +545,6 @@ impl<'a> IkSolver<'a> {
             }
             iterations += 1;
             let step = self.delta.iter().fold(0.0f64, |m, d| m.max(d.abs()));
-            if std::env::var("IKDBG").is_ok() { eprintln!("it {iterations} step {step:e} cost {cost:e} lambda {lambda:e} acc {accepted}"); }
             if !accepted {
                 // No decrease even with heavy damping: at a minimum to round-off.
                 converged = step < self.opts.tolerance * 1e3;
@@ -714,8 +703,12 @@ mod tests {
     #[test]
     fn gradient_matches_finite_differences() {
         let d = parse_model(STANDARD_MODEL, STANDARD_MODEL_ORIGIN).expect("parses");
-        let m = build(&d, &crate::synth::analytic::subject(), &"whole-body".parse().expect("v"))
-            .expect("builds");
+        let m = build(
+            &d,
+            &crate::synth::analytic::subject(),
+            &"whole-body".parse().expect("v"),
+        )
+        .expect("builds");
         let set = synth_protocol().expect("p").bind(&m).expect("b");
         let mut s = IkSolver::new(&m, &set, IkOptions::default()).expect("s");
         // A bent posture and measured markers displaced from it.
@@ -725,7 +718,9 @@ mod tests {
         fk_into(&m, &s.root.clone(), &s.q.clone(), &mut s.poses);
         let measured: Vec<Vector3<f64>> = (0..set.len())
             .map(|k| {
-                s.poses[set.segment[k]].transform_point(&set.offset[k].into()).coords
+                s.poses[set.segment[k]]
+                    .transform_point(&set.offset[k].into())
+                    .coords
                     + Vector3::new(0.01, -0.02, 0.015) * ((k % 5) as f64 - 2.0)
             })
             .collect();
@@ -742,7 +737,70 @@ mod tests {
                 c[side] = s.cost(&s.trial_root, &s.trial_q, &s.trial_poses, &measured);
             }
             let fd = (c[0] - c[1]) / (2.0 * h) / 2.0;
-            assert!((fd - s.g[i]).abs() < 1e-6 * (1.0 + s.g[i].abs()), "param {i}: fd {fd} vs g {}", s.g[i]);
+            assert!(
+                (fd - s.g[i]).abs() < 1e-6 * (1.0 + s.g[i].abs()),
+                "param {i}: fd {fd} vs g {}",
+                s.g[i]
+            );
         }
+    }
+}
+
+#[cfg(test)]
+mod hessian_tests {
+    use super::*;
+    use crate::kinematics::protocol::synth_protocol;
+    use crate::model::{build, parse_model, STANDARD_MODEL, STANDARD_MODEL_ORIGIN};
+
+    /// At zero residual the cost is δᵀ(JᵀWJ)δ to second order: the Gauss–Newton matrix H
+    /// equals the finite-difference curvature c(h·v)/h² along pair directions e_i + e_k
+    /// (relative 1e-4), which checks every off-diagonal block.
+    #[test]
+    fn gauss_newton_matrix_matches_curvature() {
+        let d = parse_model(STANDARD_MODEL, STANDARD_MODEL_ORIGIN).expect("parses");
+        let m = build(
+            &d,
+            &crate::synth::analytic::subject(),
+            &"whole-body".parse().expect("v"),
+        )
+        .expect("builds");
+        let set = synth_protocol().expect("p").bind(&m).expect("b");
+        let mut s = IkSolver::new(&m, &set, IkOptions::default()).expect("s");
+        for (j, q) in s.q.iter_mut().enumerate() {
+            *q = UnitQuaternion::from_scaled_axis(Vector3::new(0.1 * j as f64 % 0.7, 0.2, -0.1));
+        }
+        fk_into(&m, &s.root.clone(), &s.q.clone(), &mut s.poses);
+        let measured: Vec<Vector3<f64>> = (0..set.len())
+            .map(|k| {
+                s.poses[set.segment[k]]
+                    .transform_point(&set.offset[k].into())
+                    .coords
+            })
+            .collect();
+        s.present.fill(true);
+        s.build_normal_equations(&measured);
+        let n = s.n;
+        let h = 1e-5;
+        let mut bad = Vec::new();
+        for i in 0..n {
+            for k in i..n {
+                s.delta.fill(0.0);
+                s.delta[i] += h;
+                s.delta[k] += h;
+                s.apply_step();
+                let c = s.cost(&s.trial_root, &s.trial_q, &s.trial_poses, &measured) / (h * h);
+                let q = s.h[i * n + i] + s.h[k * n + k] + 2.0 * s.h[i * n + k];
+                let q = if i == k { 4.0 * s.h[i * n + i] } else { q };
+                if (c - q).abs() > 1e-4 * (1.0 + q.abs()) {
+                    bad.push((i, k, c, q));
+                }
+            }
+        }
+        assert!(
+            bad.is_empty(),
+            "{} mismatches, first {:?}",
+            bad.len(),
+            &bad[..bad.len().min(5)]
+        );
     }
 }
