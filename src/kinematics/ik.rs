@@ -697,11 +697,8 @@ mod tests {
     use crate::kinematics::protocol::synth_protocol;
     use crate::model::{build, parse_model, STANDARD_MODEL, STANDARD_MODEL_ORIGIN};
 
-    /// The analytic gradient g = JᵀW·r equals half the central finite difference of the
-    /// cost along each parameter (applied through the same exponential-map update), to
-    /// 1e-6 relative: checks the Jacobian blocks and the update.
-    #[test]
-    fn gradient_matches_finite_differences() {
+    /// The standard model and the synthetic protocol bound to it.
+    fn standard() -> (Model, MarkerSet) {
         let d = parse_model(STANDARD_MODEL, STANDARD_MODEL_ORIGIN).expect("parses");
         let m = build(
             &d,
@@ -710,21 +707,37 @@ mod tests {
         )
         .expect("builds");
         let set = synth_protocol().expect("p").bind(&m).expect("b");
-        let mut s = IkSolver::new(&m, &set, IkOptions::default()).expect("s");
-        // A bent posture and measured markers displaced from it.
+        (m, set)
+    }
+
+    /// Put the solver in a bent posture and return the markers of that posture, displaced by
+    /// a few centimetres when `displace` (a non-zero residual), all present.
+    fn bend(s: &mut IkSolver, m: &Model, set: &MarkerSet, displace: bool) -> Vec<Vector3<f64>> {
         for (j, q) in s.q.iter_mut().enumerate() {
             *q = UnitQuaternion::from_scaled_axis(Vector3::new(0.1 * j as f64 % 0.7, 0.2, -0.1));
         }
-        fk_into(&m, &s.root.clone(), &s.q.clone(), &mut s.poses);
-        let measured: Vec<Vector3<f64>> = (0..set.len())
+        fk_into(m, &s.root.clone(), &s.q.clone(), &mut s.poses);
+        let shift = if displace { 1.0 } else { 0.0 };
+        let measured = (0..set.len())
             .map(|k| {
                 s.poses[set.segment[k]]
                     .transform_point(&set.offset[k].into())
                     .coords
-                    + Vector3::new(0.01, -0.02, 0.015) * ((k % 5) as f64 - 2.0)
+                    + shift * Vector3::new(0.01, -0.02, 0.015) * ((k % 5) as f64 - 2.0)
             })
             .collect();
         s.present.fill(true);
+        measured
+    }
+
+    /// The analytic gradient g = JᵀW·r equals half the central finite difference of the
+    /// cost along each parameter (applied through the same exponential-map update), to
+    /// 1e-6 relative: checks the Jacobian blocks and the update.
+    #[test]
+    fn gradient_matches_finite_differences() {
+        let (m, set) = standard();
+        let mut s = IkSolver::new(&m, &set, IkOptions::default()).expect("s");
+        let measured = bend(&mut s, &m, &set, true);
         s.build_normal_equations(&measured);
         let n = s.n;
         let h = 1e-6;
@@ -744,40 +757,15 @@ mod tests {
             );
         }
     }
-}
-
-#[cfg(test)]
-mod hessian_tests {
-    use super::*;
-    use crate::kinematics::protocol::synth_protocol;
-    use crate::model::{build, parse_model, STANDARD_MODEL, STANDARD_MODEL_ORIGIN};
 
     /// At zero residual the cost is δᵀ(JᵀWJ)δ to second order: the Gauss–Newton matrix H
     /// equals the finite-difference curvature c(h·v)/h² along pair directions e_i + e_k
     /// (relative 1e-4), which checks every off-diagonal block.
     #[test]
     fn gauss_newton_matrix_matches_curvature() {
-        let d = parse_model(STANDARD_MODEL, STANDARD_MODEL_ORIGIN).expect("parses");
-        let m = build(
-            &d,
-            &crate::synth::analytic::subject(),
-            &"whole-body".parse().expect("v"),
-        )
-        .expect("builds");
-        let set = synth_protocol().expect("p").bind(&m).expect("b");
+        let (m, set) = standard();
         let mut s = IkSolver::new(&m, &set, IkOptions::default()).expect("s");
-        for (j, q) in s.q.iter_mut().enumerate() {
-            *q = UnitQuaternion::from_scaled_axis(Vector3::new(0.1 * j as f64 % 0.7, 0.2, -0.1));
-        }
-        fk_into(&m, &s.root.clone(), &s.q.clone(), &mut s.poses);
-        let measured: Vec<Vector3<f64>> = (0..set.len())
-            .map(|k| {
-                s.poses[set.segment[k]]
-                    .transform_point(&set.offset[k].into())
-                    .coords
-            })
-            .collect();
-        s.present.fill(true);
+        let measured = bend(&mut s, &m, &set, false);
         s.build_normal_equations(&measured);
         let n = s.n;
         let h = 1e-5;
