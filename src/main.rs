@@ -25,7 +25,8 @@ const EXIT_ERROR: u8 = 2;
     version,
     about = "Internal loads of the human body from motion-capture recordings",
     long_about = "bodyload computes the internal loads of the human body — joint reaction forces \
-and torques (and, in later versions, muscle tensions and metabolic energy) — from motion-capture \
+and torques, muscle lengths and lever arms, and (with --recruitment on, still being validated) \
+muscle tensions and metabolic energy — from motion-capture \
 recordings in MCAP (optical markers and force plates), after a published whole-body \
 musculoskeletal model (19 segments, ball joints, 156 Hill-type muscles).\n\n\
 Exit codes: 0 success; 1 the job ran and the answer is \"no\" (diff found differences, a batch \
