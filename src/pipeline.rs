@@ -253,6 +253,7 @@ pub fn process(
                 &cond,
                 poses,
                 &model,
+                subject.stature,
                 opts,
                 &mut summary,
                 &mut warnings,
@@ -461,6 +462,7 @@ fn fold_dynamics(
     cond: &Conditioned,
     poses: &ConditionedPoses,
     model: &Model,
+    stature: f64,
     opts: &ProcessOptions,
     summary: &mut Summary,
     warnings: &mut Vec<Warning>,
@@ -505,7 +507,6 @@ fn fold_dynamics(
     }
     let feet = dynamics::foot_segments(model);
     let body_weight = model.total_mass() * model.gravity.norm();
-    let stature = resolve_subject(Path::new(&rec.source), opts, rec)?.stature;
 
     let ch_angle = writer.add_channel(
         channels::JOINT_ANGLE,
