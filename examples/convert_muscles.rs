@@ -1717,19 +1717,7 @@ fn fit_elbow(
     let pts = with(v);
     let l: Vec<f64> = posed.iter().map(|op| path_length(op, &pts)).collect();
     let r_fit = arms(&l);
-    let rms = (r_fit
-        .iter()
-        .zip(&r_true)
-        .map(|(a, b)| (a - b).powi(2))
-        .sum::<f64>()
-        / (n - 1) as f64)
-        .sqrt();
-    let mm = |r: &[f64]| {
-        r.iter()
-            .map(|x| format!("{:.0}", x * 1e3))
-            .collect::<Vec<_>>()
-            .join(" ")
-    };
+    let rms = rms_error(&r_fit, &r_true, n - 1);
     let what: Vec<&str> = m
         .descendants()
         .filter(|n| n.has_tag_name("PathWrap"))
@@ -1817,19 +1805,7 @@ fn refit_elbow_ours(ours: &Ours, lab: &mut [(String, V)], fit: &ElbowFit, scale:
     let (v, _) = nelder_mead(&cost, lab[fit.via].1, 0.003);
     lab[fit.via].1 = v;
     let r = arms(lab);
-    let rms = (r
-        .iter()
-        .zip(&target)
-        .map(|(a, b)| (a - b).powi(2))
-        .sum::<f64>()
-        / (n - 1) as f64)
-        .sqrt();
-    let mm = |r: &[f64]| {
-        r.iter()
-            .map(|x| format!("{:.0}", x * 1e3))
-            .collect::<Vec<_>>()
-            .join(" ")
-    };
+    let rms = rms_error(&r, &target, n - 1);
     format!(
         "{}; at full extension {:.1} mm; refitted in bodyload's standing geometry to the source's moment arms × {scale:.3} (segment scale): RMS error {:.1} mm, length at standing {:+.1} mm; bodyload moment arms {}",
         fit.note,
@@ -1842,4 +1818,17 @@ fn refit_elbow_ours(ours: &Ours, lab: &mut [(String, V)], fit: &ElbowFit, scale:
 
 fn lab_windows(pts: &[(String, V)]) -> impl Iterator<Item = (&(String, V), &(String, V))> {
     pts.windows(2).map(|w| (&w[0], &w[1]))
+}
+
+/// √(Σ (a − b)² / dof): the RMS error of a fitted moment-arm curve, m.
+fn rms_error(a: &[f64], b: &[f64], dof: usize) -> f64 {
+    (a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / dof as f64).sqrt()
+}
+
+/// A moment-arm curve in whole millimetres, space-separated (for the `estimated` notes).
+fn mm(r: &[f64]) -> String {
+    r.iter()
+        .map(|x| format!("{:.0}", x * 1e3))
+        .collect::<Vec<_>>()
+        .join(" ")
 }
