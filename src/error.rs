@@ -89,6 +89,9 @@ pub enum Error {
     /// Inputs to a dynamics computation that do not fit the model (sizes, indices, geometry).
     #[error("inverse dynamics: {0}")]
     Dynamics(String),
+    /// The run was interrupted (SIGINT/SIGTERM) before its output was complete.
+    #[error("interrupted; no output was written under the output name")]
+    Interrupted,
 }
 
 impl Error {

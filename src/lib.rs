@@ -36,6 +36,7 @@ pub mod energy;
 pub mod error;
 pub mod geometry;
 pub mod import;
+pub mod interrupt;
 pub mod io;
 pub mod kinematics;
 pub mod model;

@@ -4,7 +4,8 @@
 //! * 0 — success;
 //! * 1 — the job ran and the answer is "no" (reserved: `diff` found differences, a batch had
 //!   failures);
-//! * 2 — error: bad command line, bad or unreadable input, output not writable.
+//! * 2 — error: bad command line, bad or unreadable input, output not writable;
+//! * 130 — interrupted (SIGINT or SIGTERM); no output was left under the output name.
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -18,6 +19,8 @@ use bodyload::pipeline::{self, ProcessOptions, Progress};
 use bodyload::recording::Sex;
 
 const EXIT_ERROR: u8 = 2;
+/// 128 + SIGINT, as shells report a job stopped by Ctrl-C.
+const EXIT_INTERRUPTED: u8 = 130;
 
 #[derive(Parser)]
 #[command(
@@ -30,7 +33,8 @@ muscle tensions and metabolic energy — from motion-capture \
 recordings in MCAP (optical markers and force plates), after a published whole-body \
 musculoskeletal model (19 segments, ball joints, 156 Hill-type muscles).\n\n\
 Exit codes: 0 success; 1 the job ran and the answer is \"no\" (diff found differences, a batch \
-had failures); 2 error (bad command line, bad input, output not writable).",
+had failures); 2 error (bad command line, bad input, output not writable); 130 interrupted \
+(Ctrl-C or SIGTERM; nothing is left under the output name).",
     after_help = "Examples:\n  bodyload synth -o walk.mcap --motion walking --duration 4\n  \
 bodyload process walk.mcap -o walk.loads.mcap\n  bodyload inspect walk.loads.mcap --json\n  \
 bodyload model show --variant gait"
@@ -281,13 +285,25 @@ enum ModelCommand {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    match run(cli) {
-        Ok(code) => ExitCode::from(code),
+    // Ctrl-C / SIGTERM: the first asks the job to stop at its next write (the temporary output
+    // is removed, nothing appears under the output name); a second one exits at once.
+    let _ = ctrlc::set_handler(|| {
+        if bodyload::interrupt::requested() {
+            std::process::exit(i32::from(EXIT_INTERRUPTED));
+        }
+        bodyload::interrupt::request();
+    });
+    let code = match run(cli) {
+        Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");
-            ExitCode::from(EXIT_ERROR)
+            EXIT_ERROR
         }
-    }
+    };
+    ExitCode::from(match bodyload::interrupt::requested() {
+        true => EXIT_INTERRUPTED,
+        false => code,
+    })
 }
 
 fn run(cli: Cli) -> anyhow::Result<u8> {

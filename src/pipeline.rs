@@ -1078,6 +1078,11 @@ pub fn process_batch(
         .map_err(|e| Error::BadOption(format!("--jobs {}: {e}", batch.jobs)))?;
     let run = |input: &PathBuf| -> Outcome {
         let output = batch_output(input, &batch.out_dir);
+        if crate::interrupt::requested() {
+            return Outcome::Failed {
+                reason: Error::Interrupted.to_string(),
+            };
+        }
         if !batch.force {
             if let Some(reason) = up_to_date(input, &output, opts) {
                 return Outcome::Skipped { reason };

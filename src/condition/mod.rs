@@ -540,6 +540,7 @@ pub fn condition(rec: &Recording, opts: &ConditionOptions) -> Result<Conditioned
         check_times(rec, topic, times)?;
     }
     check_lengths(rec)?;
+    check_plausible(rec)?;
 
     let rate = opts.rate.unwrap_or_else(|| median_rate(ref_times));
     let t_lo = channels.iter().map(|c| c.1[0]).fold(f64::MIN, f64::max);
@@ -718,6 +719,78 @@ fn check_lengths(rec: &Recording) -> Result<()> {
         }
         if p.rotations.len() != want {
             return Err(mismatch(&p.topic, "rotations", p.rotations.len(), want));
+        }
+    }
+    Ok(())
+}
+
+/// Farther than this from the lab origin a marker or segment position is a glitch or a unit
+/// error, not a measurement (a lab, even a long walkway, spans tens of metres).
+pub const MAX_POSITION_M: f64 = 1_000.0;
+/// More than this on a force plate is an overloaded or mis-scaled plate: drop landings reach
+/// about 10 body weights (≈ 8 kN), and plates saturate near 10–20 kN.
+pub const MAX_PLATE_FORCE_N: f64 = 20_000.0;
+
+/// Values that are finite but physically impossible stop the job, naming the field and the
+/// time: filtering would smear them over their neighbours and every load downstream.
+fn check_plausible(rec: &Recording) -> Result<()> {
+    if let Some(m) = &rec.markers {
+        let n = m.names.len().max(1);
+        if let Some((k, p)) = m
+            .positions
+            .iter()
+            .enumerate()
+            .find(|(_, p)| p.iter().any(|c| c.abs() > MAX_POSITION_M))
+        {
+            let (frame, marker) = (k / n, k % n);
+            return Err(bad_value(
+                rec,
+                &m.topic,
+                m.names.get(marker).cloned().unwrap_or_default(),
+                m.times.get(frame).copied().unwrap_or(f64::NAN),
+                &format!(
+                    "marker at ({:.6e}, {:.6e}, {:.6e}) m is more than {MAX_POSITION_M} m from the                      lab origin: a glitch or a unit error (bodyload reads metres); remove the                      sample (a missing marker is null) or fix the units",
+                    p.x, p.y, p.z
+                ),
+            ));
+        }
+    }
+    for pl in &rec.plates {
+        if let Some((k, f)) = pl
+            .force
+            .iter()
+            .enumerate()
+            .find(|(_, f)| f.norm() > MAX_PLATE_FORCE_N)
+        {
+            return Err(bad_value(
+                rec,
+                &pl.topic,
+                format!("{}.force", pl.plate),
+                pl.times.get(k).copied().unwrap_or(f64::NAN),
+                &format!(
+                    "force of {:.0} N exceeds {MAX_PLATE_FORCE_N} N: an overloaded or mis-scaled                      plate (check its calibration and units, N); cut the recording before this                      time or fix the plate's scale",
+                    f.norm()
+                ),
+            ));
+        }
+    }
+    if let Some(p) = &rec.poses {
+        let n = p.segments.len().max(1);
+        if let Some((k, _)) = p
+            .origins
+            .iter()
+            .enumerate()
+            .find(|(_, o)| o.iter().any(|c| c.abs() > MAX_POSITION_M))
+        {
+            return Err(bad_value(
+                rec,
+                &p.topic,
+                p.segments.get(k % n).cloned().unwrap_or_default(),
+                p.times.get(k / n).copied().unwrap_or(f64::NAN),
+                &format!(
+                    "segment origin more than {MAX_POSITION_M} m from the lab origin: a glitch                      or a unit error (bodyload reads metres)"
+                ),
+            ));
         }
     }
     Ok(())

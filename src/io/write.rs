@@ -172,6 +172,7 @@ impl OutputWriter {
 
     /// Write one message; `log_time_ns` is the sample time (publish time = log time).
     pub fn write(&mut self, ch: ChannelId, log_time_ns: u64, json: &[u8]) -> Result<()> {
+        crate::interrupt::check()?;
         let k = ch.0 as usize;
         let (Some(&channel_id), Some(&sequence)) = (self.ids.get(k), self.sequence.get(k)) else {
             return Err(Error::BadOption(format!("unknown output channel {k}")));
@@ -202,6 +203,7 @@ impl OutputWriter {
 
     /// Write the summary, fsync, and rename the temporary file over the output name.
     pub fn finish(mut self) -> Result<()> {
+        crate::interrupt::check()?;
         let tmp = self.tmp.clone();
         let Some(mut w) = self.inner.take() else {
             return Err(Error::io(&tmp, std::io::Error::other("already finished")));
