@@ -84,7 +84,8 @@ impl Default for ProcessOptions {
     }
 }
 
-/// Parse `--topics ROLE=TOPIC` entries (roles: markers, plate, poses).
+/// Parse `--topics ROLE=TOPIC` entries (roles: markers, plate, poses; `markers=PREFIX*`
+/// merges ROS PointStamped topics; `marker-units=mm` sets ROS marker units).
 pub fn parse_topic_roles(entries: &[String]) -> Result<ReadOptions> {
     let mut opts = ReadOptions::default();
     for e in entries {
@@ -97,9 +98,17 @@ pub fn parse_topic_roles(entries: &[String]) -> Result<ReadOptions> {
             "markers" => opts.marker_topic = Some(topic.trim().to_string()),
             "plate" | "plates" => opts.plate_topics.push(topic.trim().to_string()),
             "poses" => opts.pose_topic = Some(topic.trim().to_string()),
+            // ROS recordings: the unit of marker positions (m, cm, mm or metres per unit).
+            "marker-units" => {
+                opts.marker_units = Some(
+                    crate::io::ros::parse_units(topic)
+                        .map_err(|w| Error::BadOption(format!("--topics {e:?}: {w}")))?,
+                )
+            }
             other => {
                 return Err(Error::BadOption(format!(
-                    "--topics {e:?}: unknown role {other:?}; roles are markers, plate, poses"
+                    "--topics {e:?}: unknown role {other:?}; roles are markers, plate, poses, \
+                     marker-units"
                 )))
             }
         }

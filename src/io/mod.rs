@@ -16,6 +16,7 @@ mod inspect;
 mod json;
 mod provenance;
 mod read;
+pub mod ros;
 mod scan;
 pub mod schema;
 mod write;

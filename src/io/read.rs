@@ -25,6 +25,9 @@ pub struct ReadOptions {
     pub plate_topics: Vec<String>,
     /// Read segment poses from this topic (decoded as `foxglove.FrameTransforms`) instead.
     pub pose_topic: Option<String>,
+    /// ROS recordings: metres per unit of the marker positions (e.g. 0.001 for millimetres);
+    /// `None` = SI, except vicon_bridge (mm) and implausibly large values (warned).
+    pub marker_units: Option<f64>,
 }
 
 /// Read a recording: markers, force plates, optional segment poses, subject and plate
@@ -43,7 +46,14 @@ pub struct ReadOptions {
 /// Metadata: every record lands in [`Recording::metadata`]; a second, third… record with the
 /// same name is stored as `name#2`, `name#3` (in file order).
 pub fn read_recording(path: &Path, opts: &ReadOptions) -> Result<Recording> {
+    // ROS recordings (src/io/ros): a ROS 1 bag by its magic, an MCAP of ROS-encoded channels.
+    if super::ros::is_bag(path) {
+        return super::ros::read_bag(path, opts);
+    }
     let sc = scan::scan(path, CrcPolicy::Fail)?;
+    if super::ros::is_ros_mcap(&sc) {
+        return super::ros::read_mcap(sc, opts);
+    }
     if sc.messages.is_empty() {
         let trunc = if sc.warnings.is_empty() {
             String::new()
@@ -144,8 +154,19 @@ pub fn read_recording(path: &Path, opts: &ReadOptions) -> Result<Recording> {
     }
 
     // Metadata.
+    apply_metadata(path, &mut rec, &sc.metadata)?;
+    Ok(rec)
+}
+
+/// File metadata records into `rec`: every record into [`Recording::metadata`] (repeats as
+/// `name#2`…), the subject and plate-geometry records parsed. Shared with the ROS readers.
+pub(super) fn apply_metadata(
+    path: &Path,
+    rec: &mut Recording,
+    metadata: &[(String, BTreeMap<String, String>)],
+) -> Result<()> {
     let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
-    for (name, map) in &sc.metadata {
+    for (name, map) in metadata {
         let n = counts.entry(name.as_str()).or_insert(0);
         *n += 1;
         let key = if *n == 1 {
@@ -178,7 +199,7 @@ pub fn read_recording(path: &Path, opts: &ReadOptions) -> Result<Recording> {
             rec.plate_geometry.push(g);
         }
     }
-    Ok(rec)
+    Ok(())
 }
 
 /// Every metadata record of an MCAP file (name and key/value map), in file order — e.g. to
