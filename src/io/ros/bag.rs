@@ -108,12 +108,12 @@ pub fn read(path: &Path) -> Result<RosInput> {
         let mut by_conn: BTreeMap<u32, usize> = BTreeMap::new();
         let mut messages = Vec::new();
         for rec in bag.chunk_records() {
-            let rec = rec.map_err(|e| format!("damaged chunk-section record: {e}"))?;
+            let rec = rec.map_err(|e| format!("damaged chunk-section record ({e}); the bag is corrupt — re-record or repair it with `rosbag fix`"))?;
             let ChunkRecord::Chunk(chunk) = rec else {
                 continue;
             };
             for m in chunk.messages() {
-                match m.map_err(|e| format!("damaged record inside a chunk: {e}"))? {
+                match m.map_err(|e| format!("damaged record inside a chunk ({e}); the bag is corrupt — re-record or repair it with `rosbag fix`"))? {
                     MessageRecord::Connection(c) => {
                         if by_conn.contains_key(&c.id) {
                             continue;

@@ -22,7 +22,10 @@ pub enum Value {
     Float(f64),
     Str(String),
     /// ROS 1 time/duration: seconds and nanoseconds.
-    Time { sec: i64, nsec: i64 },
+    Time {
+        sec: i64,
+        nsec: i64,
+    },
     Array(Vec<Value>),
     /// Fields in definition order.
     Struct(Vec<(String, Value)>),
@@ -364,7 +367,11 @@ mod tests {
     fn wrench_bytes(kind: u8, big: bool, frame: &str, max_align: usize) -> Vec<u8> {
         let mut b = vec![0u8, kind, 0, 0];
         let put32 = |b: &mut Vec<u8>, x: u32| {
-            b.extend(if big { x.to_be_bytes() } else { x.to_le_bytes() })
+            b.extend(if big {
+                x.to_be_bytes()
+            } else {
+                x.to_le_bytes()
+            })
         };
         put32(&mut b, 7);
         put32(&mut b, 500);
@@ -377,21 +384,30 @@ mod tests {
                 b.push(0xEE); // padding: garbage on purpose, never read as data
             }
             let x = 1.5 + k as f64;
-            b.extend(if big { x.to_be_bytes() } else { x.to_le_bytes() });
+            b.extend(if big {
+                x.to_be_bytes()
+            } else {
+                x.to_le_bytes()
+            });
         }
         b
     }
 
     fn check_wrench(v: &Value, frame: &str) {
-        assert_eq!(v.path("header.frame_id").and_then(Value::as_str), Some(frame));
+        assert_eq!(
+            v.path("header.frame_id").and_then(Value::as_str),
+            Some(frame)
+        );
         assert_eq!(
             v.path("header.stamp").and_then(Value::as_time_ns),
             Some(7_000_000_500)
         );
-        let got: Vec<f64> = ["force.x", "force.y", "force.z", "torque.x", "torque.y", "torque.z"]
-            .iter()
-            .map(|p| v.path(&format!("wrench.{p}")).unwrap().as_f64().unwrap())
-            .collect();
+        let got: Vec<f64> = [
+            "force.x", "force.y", "force.z", "torque.x", "torque.y", "torque.z",
+        ]
+        .iter()
+        .map(|p| v.path(&format!("wrench.{p}")).unwrap().as_f64().unwrap())
+        .collect();
         assert_eq!(got, [1.5, 2.5, 3.5, 4.5, 5.5, 6.5]);
     }
 
@@ -445,7 +461,10 @@ mod tests {
         // Cut anywhere: an error naming the field, never a panic.
         for cut in 0..b.len() {
             let e = decode(&reg, Encoding::Ros1, &b[..cut]).unwrap_err();
-            assert!(e.contains("field ") && e.contains("truncated"), "{cut}: {e}");
+            assert!(
+                e.contains("field ") && e.contains("truncated"),
+                "{cut}: {e}"
+            );
         }
     }
 
@@ -475,7 +494,10 @@ mod tests {
         let ps = v.field("ps").unwrap().as_array().unwrap();
         assert_eq!(ps[1].field("name").and_then(Value::as_str), Some("c"));
         assert_eq!(ps[1].field("v").and_then(Value::as_f64), Some(2.0));
-        assert_eq!(v.path("f").unwrap().as_array().unwrap()[1], Value::Float(0.25));
+        assert_eq!(
+            v.path("f").unwrap().as_array().unwrap()[1],
+            Value::Float(0.25)
+        );
         let mut bad = b.clone();
         bad[4..8].copy_from_slice(&u32::MAX.to_le_bytes());
         let e = decode(&reg, Encoding::Cdr, &bad).unwrap_err();

@@ -129,7 +129,10 @@ pub(crate) fn read_mcap(sc: Scan, opts: &ReadOptions) -> Result<Recording> {
             }
         };
         let (name, text) = match sc.schema_of(c) {
-            Some(s) => (s.name.clone(), String::from_utf8_lossy(&s.data).into_owned()),
+            Some(s) => (
+                s.name.clone(),
+                String::from_utf8_lossy(&s.data).into_owned(),
+            ),
             None => (String::new(), String::new()),
         };
         ids.insert(*id, channels.len());
@@ -216,7 +219,12 @@ impl Mapper<'_> {
             .filter(|&i| self.input.channels[i].topic == topic)
             .collect();
         let mut out = Vec::new();
-        for m in self.input.messages.iter().filter(|m| chans.contains(&m.channel)) {
+        for m in self
+            .input
+            .messages
+            .iter()
+            .filter(|m| chans.contains(&m.channel))
+        {
             let ch = &self.input.channels[m.channel];
             let reg = ch.registry.as_ref().map_err(|e| {
                 self.err(
@@ -444,11 +452,18 @@ fn to_recording(path: &Path, input: RosInput, opts: &ReadOptions) -> Result<Reco
         mp.topics_of(&[Kind::Wrench])
     } else {
         for t in &opts.plate_topics {
-            mp.named(t, &[Kind::Wrench], "force plate", "geometry_msgs/WrenchStamped")?;
+            mp.named(
+                t,
+                &[Kind::Wrench],
+                "force plate",
+                "geometry_msgs/WrenchStamped",
+            )?;
         }
         opts.plate_topics.clone()
     };
-    let mut plates: Vec<(String, String, Timed<(Vector3<f64>, Vector3<f64>)>)> = Vec::new();
+    // (topic, plate id, samples of (force, moment)).
+    type Plate = (String, String, Timed<(Vector3<f64>, Vector3<f64>)>);
+    let mut plates: Vec<Plate> = Vec::new();
     for topic in &plate_topics {
         let mut tr = Timed::new();
         let mut frame_id = None;
@@ -532,10 +547,10 @@ fn to_recording(path: &Path, input: RosInput, opts: &ReadOptions) -> Result<Reco
                 }
                 many => {
                     return Err(Error::BadOption(format!(
-                        "{}: several marker-array topics ({}); choose one with --topics markers=TOPIC",
-                        path.display(),
-                        many.join(", ")
-                    )))
+                    "{}: several marker-array topics ({}); choose one with --topics markers=TOPIC",
+                    path.display(),
+                    many.join(", ")
+                )))
                 }
             }
         }
@@ -543,8 +558,7 @@ fn to_recording(path: &Path, input: RosInput, opts: &ReadOptions) -> Result<Reco
     let mut names: Vec<String> = Vec::new();
     let mut frames: Timed<BTreeMap<usize, [u64; 3]>> = Timed::new();
     let mut vicon = false;
-    let index_of = |names: &mut Vec<String>, n: String| match names.iter().position(|x| *x == n)
-    {
+    let index_of = |names: &mut Vec<String>, n: String| match names.iter().position(|x| *x == n) {
         Some(i) => i,
         None => {
             names.push(n);
@@ -559,13 +573,21 @@ fn to_recording(path: &Path, input: RosInput, opts: &ReadOptions) -> Result<Reco
             let t = match kind {
                 Kind::Point => {
                     let p = vec3(d.value.field("point")).ok_or_else(|| {
-                        mp.err(topic, d.log_time, "a PointStamped without point.x/y/z".into())
+                        mp.err(
+                            topic,
+                            d.log_time,
+                            "a PointStamped without point.x/y/z".into(),
+                        )
                     })?;
                     found.push((name_from_topic(topic), p));
                     stamp_of(&d.value, d.log_time)
                 }
                 Kind::MarkerArray => {
-                    let list = d.value.field("markers").and_then(Value::as_array).unwrap_or(&[]);
+                    let list = d
+                        .value
+                        .field("markers")
+                        .and_then(Value::as_array)
+                        .unwrap_or(&[]);
                     let mut t = None;
                     for m in list {
                         // ADD/MODIFY = 0; DELETE and DELETEALL carry no position.
@@ -597,7 +619,11 @@ fn to_recording(path: &Path, input: RosInput, opts: &ReadOptions) -> Result<Reco
                     t.unwrap_or(d.log_time)
                 }
                 _ => {
-                    let list = d.value.field("markers").and_then(Value::as_array).unwrap_or(&[]);
+                    let list = d
+                        .value
+                        .field("markers")
+                        .and_then(Value::as_array)
+                        .unwrap_or(&[]);
                     for (k, m) in list.iter().enumerate() {
                         if m.field("occluded") == Some(&Value::Bool(true)) {
                             continue;
@@ -637,7 +663,13 @@ fn to_recording(path: &Path, input: RosInput, opts: &ReadOptions) -> Result<Reco
                 let bits = [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()];
                 match frame.insert(i, bits) {
                     Some(old) if old != bits => {
-                        return Err(dup_error(path, topic, t, log0, &format!("positions of marker {name:?}")))
+                        return Err(dup_error(
+                            path,
+                            topic,
+                            t,
+                            log0,
+                            &format!("positions of marker {name:?}"),
+                        ))
                     }
                     Some(_) => frames.dropped += 1,
                     None => {}
@@ -671,9 +703,16 @@ fn to_recording(path: &Path, input: RosInput, opts: &ReadOptions) -> Result<Reco
     let mut pose_frames: BTreeMap<u64, BTreeMap<usize, Pose>> = BTreeMap::new();
     for topic in &pose_topics {
         for d in mp.decode_topic(topic)? {
-            let list = d.value.field("transforms").and_then(Value::as_array).unwrap_or(&[]);
+            let list = d
+                .value
+                .field("transforms")
+                .and_then(Value::as_array)
+                .unwrap_or(&[]);
             for tf in list {
-                let child = tf.field("child_frame_id").and_then(Value::as_str).unwrap_or("");
+                let child = tf
+                    .field("child_frame_id")
+                    .and_then(Value::as_str)
+                    .unwrap_or("");
                 let child = child.trim_start_matches('/').to_string();
                 if opts.pose_topic.is_none() && !standard.contains(&child) {
                     ignored.insert(child);
@@ -717,7 +756,10 @@ fn to_recording(path: &Path, input: RosInput, opts: &ReadOptions) -> Result<Reco
                     ));
                 };
                 let norm = q.norm();
-                if !o.iter().all(|c| c.is_finite()) || (norm - 1.0).abs() > 1e-3 || !norm.is_finite() {
+                if !o.iter().all(|c| c.is_finite())
+                    || (norm - 1.0).abs() > 1e-3
+                    || !norm.is_finite()
+                {
                     return Err(Error::BadValue {
                         path: path.to_path_buf(),
                         topic: topic.clone(),
@@ -745,7 +787,13 @@ fn to_recording(path: &Path, input: RosInput, opts: &ReadOptions) -> Result<Reco
                 let frame = pose_frames.entry(t).or_default();
                 if let Some(old) = frame.insert(i, pose) {
                     if old != pose {
-                        return Err(dup_error(path, topic, t, log0, &format!("poses of segment {child:?}")));
+                        return Err(dup_error(
+                            path,
+                            topic,
+                            t,
+                            log0,
+                            &format!("poses of segment {child:?}"),
+                        ));
                     }
                 }
             }
@@ -797,8 +845,11 @@ fn to_recording(path: &Path, input: RosInput, opts: &ReadOptions) -> Result<Reco
         for (f, (t, frame)) in frames.map.iter().enumerate() {
             times.push(secs(*t));
             for (i, b) in frame {
-                positions[f * n + i] =
-                    Vector3::new(f64::from_bits(b[0]), f64::from_bits(b[1]), f64::from_bits(b[2]));
+                positions[f * n + i] = Vector3::new(
+                    f64::from_bits(b[0]),
+                    f64::from_bits(b[1]),
+                    f64::from_bits(b[2]),
+                );
             }
         }
         let scale = match opts.marker_units {
@@ -888,7 +939,13 @@ fn name_prefix(topics: &[String]) -> String {
     let first = &topics[0];
     let mut n = first.len();
     for t in topics {
-        n = n.min(first.bytes().zip(t.bytes()).take_while(|(a, b)| a == b).count());
+        n = n.min(
+            first
+                .bytes()
+                .zip(t.bytes())
+                .take_while(|(a, b)| a == b)
+                .count(),
+        );
     }
     while n > 0 && !first.is_char_boundary(n) {
         n -= 1;
@@ -937,7 +994,10 @@ fn guess_scale(mp: &mut Mapper<'_>, topic: &str, vicon: bool, positions: &[Vecto
 /// The segment names of the embedded standard model (tf child frames that name one are read
 /// as segment poses).
 fn standard_segments() -> BTreeSet<String> {
-    crate::model::parse_model(crate::model::STANDARD_MODEL, crate::model::STANDARD_MODEL_ORIGIN)
-        .map(|m| m.segment.iter().map(|s| s.name.get_ref().clone()).collect())
-        .unwrap_or_default()
+    crate::model::parse_model(
+        crate::model::STANDARD_MODEL,
+        crate::model::STANDARD_MODEL_ORIGIN,
+    )
+    .map(|m| m.segment.iter().map(|s| s.name.get_ref().clone()).collect())
+    .unwrap_or_default()
 }

@@ -168,7 +168,9 @@ pub fn parse(root_type: &str, text: &str) -> Result<Registry, String> {
         let line = raw.trim();
         if line.len() >= 3 && line.chars().all(|c| c == '=') {
             if !skipping {
-                types.entry(current.clone()).or_insert(std::mem::take(&mut fields));
+                types
+                    .entry(current.clone())
+                    .or_insert(std::mem::take(&mut fields));
             }
             fields.clear();
             expect_header = true;
@@ -271,7 +273,13 @@ fn check_complete(reg: &Registry) -> Result<(), String> {
         done.push(ty.to_string());
         Ok(())
     }
-    visit(reg, &reg.root, "the topic", &mut Vec::new(), &mut Vec::new())
+    visit(
+        reg,
+        &reg.root,
+        "the topic",
+        &mut Vec::new(),
+        &mut Vec::new(),
+    )
 }
 
 /// One definition line → a field, or `None` for a constant.
@@ -294,22 +302,23 @@ fn parse_line(line: &str, owner: &str) -> Result<Option<Field>, String> {
         .chars()
         .all(|c| c.is_ascii_alphanumeric() || c == '_')
     {
-        return Err(format!("field name {name_tok:?} is not a valid ROS field name"));
+        return Err(format!(
+            "field name {name_tok:?} is not a valid ROS field name"
+        ));
     }
     let (base, arity) = match ty_tok.find('[') {
         Some(i) => {
             let inner = ty_tok[i + 1..]
                 .strip_suffix(']')
                 .ok_or_else(|| format!("unclosed array bracket in type {ty_tok:?}"))?;
-            let arity = if inner.is_empty() || inner.starts_with("<=") {
-                Arity::Seq
-            } else {
-                Arity::Fixed(
-                    inner
-                        .parse::<usize>()
-                        .map_err(|_| format!("array size {inner:?} in {ty_tok:?} is not a number"))?,
-                )
-            };
+            let arity =
+                if inner.is_empty() || inner.starts_with("<=") {
+                    Arity::Seq
+                } else {
+                    Arity::Fixed(inner.parse::<usize>().map_err(|_| {
+                        format!("array size {inner:?} in {ty_tok:?} is not a number")
+                    })?)
+                };
             (&ty_tok[..i], arity)
         }
         None => (ty_tok, Arity::Scalar),

@@ -1,0 +1,197 @@
+//! ROS 1 bag, ROS 2 MCAP (CDR) and ROS 1 MCAP recordings written by independent writers
+//! (Python rosbags, mcap-ros2-support, mcap-ros1-support, via tests/ros/make_ros_recordings.py)
+//! from a bodyload-schema recording carry the same motion, so they must read into the same
+//! Recording and give the same derived channels through `bodyload process`.
+
+mod ros_support;
+
+use bodyload::diff::{diff_files, DiffOptions};
+use bodyload::io::{read_recording, ReadOptions};
+use ros_support::*;
+
+/// Largest difference allowed between the bodyload-schema run and a ROS run, in each field's
+/// SI unit: the values are the same float64s (JSON → Python float → ROS float64 is exact), except
+/// the vicon file, whose millimetres (×1000, then ×0.001) change positions by ~1 ulp; 1e-9 is
+/// far above that round-off and far below any physical difference.
+const TOL: f64 = 1e-9;
+
+/// Reader identity: every ROS file reads into the same markers (names, times, positions),
+/// plates (ids, times, wrenches), poses and subject as the bodyload-schema original.
+/// Exact for SI files; the vicon file within 1e-12 m (mm round trip), and it must warn.
+#[test]
+fn ros_files_read_as_the_original() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = synth(dir.path(), "analytic", &["--duration", "0.5"]);
+    let walk = synth(
+        dir.path(),
+        "walking",
+        &["--motion", "walking", "--duration", "0.3", "--no-gaps"],
+    );
+    for (orig, sub) in [(&src, "a"), (&walk, "w")] {
+        let out = dir.path().join(sub);
+        make_ros(orig, &out);
+        let want = read_recording(orig, &ReadOptions::default()).unwrap();
+        for f in ROS_FILES {
+            let path = out.join(f);
+            let got = read_recording(&path, &ReadOptions::default())
+                .unwrap_or_else(|e| panic!("{f}: {e}"));
+            let tol = if f.contains("vicon") { 1e-12 } else { 0.0 };
+            assert_eq!(got.t0_ns, want.t0_ns, "{f}");
+            assert_eq!(got.subject, want.subject, "{f}");
+            assert_eq!(got.plate_geometry, want.plate_geometry, "{f}");
+            match (&got.markers, &want.markers) {
+                (Some(g), Some(w)) => {
+                    assert_eq!(g.times, w.times, "{f}");
+                    let mut gn = g.names.clone();
+                    let mut wn = w.names.clone();
+                    gn.sort();
+                    wn.sort();
+                    assert_eq!(gn, wn, "{f}");
+                    for (k, name) in w.names.iter().enumerate() {
+                        let j = g.index_of(name).unwrap();
+                        for fr in 0..w.n_frames() {
+                            match (g.get(fr, j), w.get(fr, k)) {
+                                (Some(a), Some(b)) => {
+                                    assert!((a - b).norm() <= tol, "{f} {name} frame {fr}")
+                                }
+                                (None, None) => {}
+                                other => panic!("{f} {name} frame {fr}: presence {other:?}"),
+                            }
+                        }
+                    }
+                }
+                (None, None) => {}
+                other => panic!("{f}: markers {:?}", (other.0.is_some(), other.1.is_some())),
+            }
+            assert_eq!(got.plates.len(), want.plates.len(), "{f}");
+            for w in &want.plates {
+                let g = got.plates.iter().find(|p| p.plate == w.plate).unwrap();
+                assert_eq!(
+                    (&g.times, &g.force, &g.moment),
+                    (&w.times, &w.force, &w.moment)
+                );
+            }
+            match (&got.poses, &want.poses) {
+                (Some(g), Some(w)) => {
+                    assert_eq!(g.segments, w.segments, "{f}");
+                    assert_eq!(g.times, w.times, "{f}");
+                    assert_eq!(g.origins, w.origins, "{f}");
+                    for (a, b) in g.rotations.iter().zip(&w.rotations) {
+                        assert!(a.angle_to(b) < 1e-15, "{f}");
+                    }
+                }
+                (None, None) => {}
+                _ => panic!("{f}: poses present on one side only"),
+            }
+            let mm = got
+                .warnings
+                .iter()
+                .any(|w| w.message.contains("millimetres"));
+            assert_eq!(
+                mm,
+                f.contains("vicon") && want.markers.is_some(),
+                "{f}: {:?}",
+                got.warnings
+            );
+        }
+    }
+}
+
+/// The derived channels of `bodyload process` on each ROS file equal those of the original
+/// (joint torques/forces/angles from tf + plates for walking; conditioned markers and plates
+/// for the analytic motion), field by field within TOL, with no field on one side only.
+#[test]
+fn process_gives_the_same_derived_channels() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases = [
+        ("analytic", vec!["--duration", "0.5"]),
+        (
+            "walking",
+            vec!["--motion", "walking", "--duration", "0.3", "--no-gaps"],
+        ),
+    ];
+    for (name, args) in cases {
+        let orig = synth(dir.path(), name, &args);
+        let sub = dir.path().join(name);
+        make_ros(&orig, &sub);
+        let ref_out = dir.path().join(format!("{name}.out.mcap"));
+        let o = bodyload(&[
+            "process",
+            orig.to_str().unwrap(),
+            "-o",
+            ref_out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        for f in ROS_FILES {
+            let input = sub.join(f);
+            let out = sub.join(format!("{f}.out.mcap"));
+            let o = bodyload(&[
+                "process",
+                input.to_str().unwrap(),
+                "-o",
+                out.to_str().unwrap(),
+            ]);
+            assert!(
+                o.status.success(),
+                "{name}/{f}: {}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+            let opts = DiffOptions {
+                tolerance: TOL,
+                ..DiffOptions::default()
+            };
+            let r = diff_files(&ref_out, &out, &opts).unwrap();
+            assert!(
+                r.fields.len() > 30,
+                "{name}/{f}: only {} fields compared",
+                r.fields.len()
+            );
+            assert!(
+                r.only_in_a.is_empty() && r.only_in_b.is_empty(),
+                "{name}/{f}: {r}"
+            );
+            assert!(r.same, "{name}/{f}: {r}");
+            if name == "walking" {
+                assert!(
+                    r.fields
+                        .iter()
+                        .any(|d| d.path.starts_with("/joint/torque.")),
+                    "{name}/{f}: no joint torques compared"
+                );
+            }
+        }
+    }
+}
+
+/// `--topics` maps roles for ROS files: a PointStamped prefix (`markers=/mocap/*`), an explicit
+/// plate topic, and `marker-units=mm` (here wrong on purpose: positions shrink 1000×).
+#[test]
+fn topic_roles_and_units() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = synth(dir.path(), "analytic", &["--duration", "0.2"]);
+    let out = dir.path().join("ros");
+    make_ros(&src, &out);
+    let bag = out.join("bag.bag");
+    let full = read_recording(&bag, &ReadOptions::default()).unwrap();
+    let opts = bodyload::pipeline::parse_topic_roles(&[
+        "markers=/mocap/R*".into(),
+        "plate=/force_plate/FP1/wrench".into(),
+        "marker-units=mm".into(),
+    ])
+    .unwrap();
+    let r = read_recording(&bag, &opts).unwrap();
+    let m = r.markers.unwrap();
+    assert!(
+        !m.names.is_empty() && m.names.iter().all(|n| n.starts_with('R')),
+        "{:?}",
+        m.names
+    );
+    let fm = full.markers.unwrap();
+    let (k, j) = (fm.index_of(&m.names[0]).unwrap(), 0);
+    let (a, b) = (fm.get(0, k).unwrap(), m.get(0, j).unwrap());
+    assert!((a * 1e-3 - b).norm() < 1e-15, "{a} vs {b}");
+    assert_eq!(r.plates.len(), 1);
+    assert_eq!(r.plates[0].plate, "FP1");
+    let e = bodyload::pipeline::parse_topic_roles(&["marker-units=furlong".into()]).unwrap_err();
+    assert!(e.to_string().contains("mm"), "{e}");
+}
