@@ -91,6 +91,7 @@ fn wrench_cdr(t_ns: u64, fz: f64) -> Vec<u8> {
 /// An MCAP with one `cdr` channel of `schema_name` / `schema_text` and the given messages.
 fn write_cdr_mcap(
     path: &Path,
+    schema_encoding: &str,
     topic: &str,
     schema_name: &str,
     schema_text: &str,
@@ -101,7 +102,7 @@ fn write_cdr_mcap(
     ))
     .unwrap();
     let sid = w
-        .add_schema(schema_name, "ros2msg", schema_text.as_bytes())
+        .add_schema(schema_name, schema_encoding, schema_text.as_bytes())
         .unwrap();
     let cid = w.add_channel(sid, topic, "cdr", &BTreeMap::new()).unwrap();
     for (k, (t, data)) in msgs.iter().enumerate() {
@@ -136,6 +137,7 @@ fn bad_ros2_messages_name_topic_and_time() {
     let p = dir.path().join("good.mcap");
     write_cdr_mcap(
         &p,
+        "ros2msg",
         topic,
         "geometry_msgs/msg/WrenchStamped",
         WRENCH_DEF,
@@ -154,6 +156,7 @@ fn bad_ros2_messages_name_topic_and_time() {
     let p = dir.path().join("cut.mcap");
     write_cdr_mcap(
         &p,
+        "ros2msg",
         topic,
         "geometry_msgs/msg/WrenchStamped",
         WRENCH_DEF,
@@ -169,15 +172,45 @@ fn bad_ros2_messages_name_topic_and_time() {
     // The definition text lacks geometry_msgs/Vector3.
     let short = WRENCH_DEF.split("================================================================================\nMSG: geometry_msgs/Vector3").next().unwrap();
     let p = dir.path().join("nodef.mcap");
-    write_cdr_mcap(&p, topic, "geometry_msgs/msg/WrenchStamped", short, &good);
+    write_cdr_mcap(
+        &p,
+        "ros2msg",
+        topic,
+        "geometry_msgs/msg/WrenchStamped",
+        short,
+        &good,
+    );
     let e = err(&p, &ReadOptions::default());
     assert!(
         e.contains(topic) && e.contains("geometry_msgs/Vector3") && e.contains("missing"),
         "{e}"
     );
 
+    // An IDL schema (rosbag2 may store .idl text) is refused by name.
+    let p = dir.path().join("idl.mcap");
+    write_cdr_mcap(
+        &p,
+        "ros2idl",
+        topic,
+        "geometry_msgs/msg/WrenchStamped",
+        "module geometry_msgs {};",
+        &good,
+    );
+    let e = err(&p, &ReadOptions::default());
+    assert!(
+        e.contains(topic) && e.contains("ros2idl") && e.contains("not supported"),
+        "{e}"
+    );
+
     let p = dir.path().join("empty.mcap");
-    write_cdr_mcap(&p, topic, "geometry_msgs/msg/WrenchStamped", "", &good);
+    write_cdr_mcap(
+        &p,
+        "ros2msg",
+        topic,
+        "geometry_msgs/msg/WrenchStamped",
+        "",
+        &good,
+    );
     let e = err(&p, &ReadOptions::default());
     assert!(
         e.contains(topic) && e.contains("no message definition"),
@@ -188,6 +221,7 @@ fn bad_ros2_messages_name_topic_and_time() {
     let p = dir.path().join("other.mcap");
     write_cdr_mcap(
         &p,
+        "ros2msg",
         "/odd",
         "my_pkg/msg/Thing",
         "float64 x\n",
@@ -233,7 +267,14 @@ fn duplicate_and_out_of_order_stamps() {
         (t(2), wrench_cdr(t(2), 3.0)),
     ];
     let p = dir.path().join("order.mcap");
-    write_cdr_mcap(&p, topic, "geometry_msgs/WrenchStamped", WRENCH_DEF, &msgs);
+    write_cdr_mcap(
+        &p,
+        "ros2msg",
+        topic,
+        "geometry_msgs/WrenchStamped",
+        WRENCH_DEF,
+        &msgs,
+    );
     let r = read_recording(&p, &ReadOptions::default()).unwrap();
     let fz: Vec<f64> = r.plates[0].force.iter().map(|f| f.z).collect();
     assert_eq!(fz, [1.0, 2.0, 3.0]);
@@ -247,7 +288,14 @@ fn duplicate_and_out_of_order_stamps() {
     let mut bad = msgs.clone();
     bad[3].1 = wrench_cdr(t(2), 4.0);
     let p = dir.path().join("dup.mcap");
-    write_cdr_mcap(&p, topic, "geometry_msgs/WrenchStamped", WRENCH_DEF, &bad);
+    write_cdr_mcap(
+        &p,
+        "ros2msg",
+        topic,
+        "geometry_msgs/WrenchStamped",
+        WRENCH_DEF,
+        &bad,
+    );
     let e = err(&p, &ReadOptions::default());
     assert!(
         e.contains(topic) && e.contains("t = 0.002000 s") && e.contains("same sample time"),

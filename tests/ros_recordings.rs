@@ -83,6 +83,12 @@ fn ros_files_read_as_the_original() {
                 (None, None) => {}
                 _ => panic!("{f}: poses present on one side only"),
             }
+            // The writers emit in time order: nothing may be reported as reordered.
+            assert!(
+                !got.warnings.iter().any(|w| w.message.contains("out of")),
+                "{f}: {:?}",
+                got.warnings
+            );
             let mm = got
                 .warnings
                 .iter()
@@ -124,7 +130,7 @@ fn process_gives_the_same_derived_channels() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         for f in ROS_FILES {
             let input = sub.join(f);
-            let out = sub.join(format!("{f}.out.mcap"));
+            let out = sub.join(format!("{}.out.mcap", f.replace('/', "_")));
             let o = bodyload(&[
                 "process",
                 input.to_str().unwrap(),

@@ -15,6 +15,9 @@ foxglove.FrameTransforms) and metadata records. OUT_DIR receives the same motion
                      rosbags for ROS 2 Humble): visualization_msgs/MarkerArray (text = marker
                      name), WrenchStamped, TFMessage; MCAP metadata records.
   ros2_mocap.mcap    as above with mocap4r2_msgs/Markers (marker_name, translation).
+  rosbag2/          a rosbag2 recording (rosbags' rosbag2 writer, MCAP storage, rosbags' own CDR
+                     serialiser): PointStamped per marker, WrenchStamped, TFMessage, metadata
+                     on /bodyload/metadata as in the bag; the MCAP file is rosbag2/rosbag2.mcap.
   ros1_vicon.mcap    ROS 1 messages in MCAP (mcap-ros1-support's writer, genpy classes generated
                      from the definition text): vicon_bridge/Markers in MILLIMETRES (as
                      vicon_bridge publishes), WrenchStamped, TFMessage; MCAP metadata records.
@@ -34,6 +37,8 @@ try:
     from mcap_ros1.writer import Writer as Ros1McapWriter
     from mcap_ros2.writer import Writer as Ros2McapWriter
     from rosbags.rosbag1 import Writer as BagWriter
+    from rosbags.rosbag2 import StoragePlugin
+    from rosbags.rosbag2 import Writer as Rosbag2Writer
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 except ImportError as e:  # the test prints this and fails
     sys.stderr.write(
@@ -102,19 +107,29 @@ def ros1_typestore():
     return ts
 
 
-def write_bag(out, markers, plates, poses, metadata):
-    ts = ros1_typestore()
+def write_bag(out, markers, plates, poses, metadata, ros2=False):
+    ts = get_typestore(Stores.ROS2_HUMBLE) if ros2 else ros1_typestore()
     T = ts.types
     Header, Time = T["std_msgs/msg/Header"], T["builtin_interfaces/msg/Time"]
     Point, Vector3 = T["geometry_msgs/msg/Point"], T["geometry_msgs/msg/Vector3"]
 
     def header(t, frame="world"):
         s, n = split_ns(t)
+        if ros2:
+            return Header(stamp=Time(sec=s, nanosec=n), frame_id=frame)
         return Header(seq=0, stamp=Time(sec=s, nanosec=n), frame_id=frame)
 
-    out.unlink(missing_ok=True)
-    w = BagWriter(out)
-    w.set_compression(BagWriter.CompressionFormat.LZ4)
+    if ros2:
+        import shutil
+
+        shutil.rmtree(out, ignore_errors=True)
+        w = Rosbag2Writer(out, version=9, storage_plugin=StoragePlugin.MCAP)
+        serialize = ts.serialize_cdr
+    else:
+        out.unlink(missing_ok=True)
+        w = BagWriter(out)
+        w.set_compression(BagWriter.CompressionFormat.LZ4)
+        serialize = ts.serialize_ros1
     conns = {}
 
     def conn(topic, typ):
@@ -127,7 +142,7 @@ def write_bag(out, markers, plates, poses, metadata):
         for name, rec in metadata:
             c = conn("/bodyload/metadata", "std_msgs/msg/String")
             m = T["std_msgs/msg/String"](data=json.dumps({"name": name, "metadata": rec}))
-            w.write(c, first, ts.serialize_ros1(m, "std_msgs/msg/String"))
+            w.write(c, first, serialize(m, "std_msgs/msg/String"))
         msgs = []
         for t, frame in markers:
             for name, p in frame.items():
@@ -150,7 +165,7 @@ def write_bag(out, markers, plates, poses, metadata):
             msgs.append((t, "/tf", "tf2_msgs/msg/TFMessage", m))
         # A recorder writes in arrival order, not per topic: interleave by time.
         for t, topic, typ, m in sorted(msgs, key=lambda x: x[0]):
-            w.write(conn(topic, typ), t, ts.serialize_ros1(m, typ))
+            w.write(conn(topic, typ), t, serialize(m, typ))
 
 
 def tf_ros(T, header, t, x):
@@ -320,6 +335,7 @@ def main():
     out.mkdir(parents=True, exist_ok=True)
     data = read_input(src)
     write_bag(out / "bag.bag", *data)
+    write_bag(out / "rosbag2", *data, ros2=True)
     write_ros2(out / "ros2_markers.mcap", *data, flavour="markerarray")
     write_ros2(out / "ros2_mocap.mcap", *data, flavour="mocap4r2")
     write_ros1_mcap(out / "ros1_vicon.mcap", *data)

@@ -56,8 +56,9 @@ pub fn make_ros(input: &Path, out_dir: &Path) {
 }
 
 /// The ROS files the script writes.
-pub const ROS_FILES: [&str; 4] = [
+pub const ROS_FILES: [&str; 5] = [
     "bag.bag",
+    "rosbag2/rosbag2.mcap",
     "ros2_markers.mcap",
     "ros2_mocap.mcap",
     "ros1_vicon.mcap",

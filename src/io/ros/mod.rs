@@ -128,15 +128,33 @@ pub(crate) fn read_mcap(sc: Scan, opts: &ReadOptions) -> Result<Recording> {
                 continue;
             }
         };
-        let (name, text) = match sc.schema_of(c) {
+        let (name, text, schema_enc) = match sc.schema_of(c) {
             Some(s) => (
                 s.name.clone(),
                 String::from_utf8_lossy(&s.data).into_owned(),
+                s.encoding.clone(),
             ),
-            None => (String::new(), String::new()),
+            None => (String::new(), String::new(), String::new()),
         };
         ids.insert(*id, channels.len());
-        channels.push(RosChannel::new(&c.topic, &name, &text, enc));
+        let mut ch = RosChannel::new(&c.topic, &name, &text, enc);
+        let expected = match enc {
+            Encoding::Cdr => "ros2msg",
+            Encoding::Ros1 => "ros1msg",
+        };
+        if !text.is_empty() && schema_enc != expected {
+            ch.registry = Err(format!(
+                "its schema encoding is {schema_enc:?}; bodyload decodes {:?} channels from \
+                 {expected:?} (.msg text) schemas{}",
+                c.message_encoding,
+                if schema_enc == "ros2idl" {
+                    " — IDL schemas are not supported; record with .msg definitions"
+                } else {
+                    ""
+                }
+            ));
+        }
+        channels.push(ch);
     }
     let messages = sc
         .messages
@@ -566,6 +584,8 @@ fn to_recording(path: &Path, input: RosInput, opts: &ReadOptions) -> Result<Reco
         }
     };
     for topic in &marker_topics {
+        // Time order is per topic: merged PointStamped topics each start again.
+        frames.last = None;
         let kind = kind_of(mp.type_of(topic).unwrap_or(""));
         vicon |= mp.type_of(topic) == Some("vicon_bridge/Markers");
         for d in mp.decode_topic(topic)? {
@@ -837,7 +857,11 @@ fn to_recording(path: &Path, input: RosInput, opts: &ReadOptions) -> Result<Reco
     }
 
     if !frames.map.is_empty() && !names.is_empty() {
-        let topic = marker_topics.join(", ");
+        let topic = if marker_topics.len() == 1 {
+            marker_topics[0].clone()
+        } else {
+            name_prefix(&marker_topics)
+        };
         note_order(&mut mp, &topic, frames.out_of_order, frames.dropped);
         let n = names.len();
         let mut positions = vec![Vector3::repeat(f64::NAN); n * frames.map.len()];
@@ -862,11 +886,7 @@ fn to_recording(path: &Path, input: RosInput, opts: &ReadOptions) -> Result<Reco
             }
         }
         rec.markers = Some(MarkerTrack {
-            topic: if marker_topics.len() == 1 {
-                marker_topics[0].clone()
-            } else {
-                name_prefix(&marker_topics)
-            },
+            topic,
             names,
             times,
             positions,
@@ -1000,4 +1020,52 @@ fn standard_segments() -> BTreeSet<String> {
     )
     .map(|m| m.segment.iter().map(|s| s.name.get_ref().clone()).collect())
     .unwrap_or_default()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Marker and plate names from conventional driver topics.
+    #[test]
+    fn names_from_topics() {
+        assert_eq!(name_from_topic("/mocap/LASI/point"), "LASI");
+        assert_eq!(name_from_topic("/markers/RTOE"), "RTOE");
+        assert_eq!(name_from_topic("/force_plate/FP1/wrench"), "FP1");
+        assert_eq!(name_from_topic("/wrench"), "wrench");
+        assert_eq!(
+            name_prefix(&["/mocap/LASI/point".into(), "/mocap/LTOE/point".into()]),
+            "/mocap/L*"
+        );
+    }
+
+    /// Units: explicit values parse; the millimetre heuristic triggers on a lab-sized
+    /// motion given in mm (median distance ≈ 1000) and not on the same in metres.
+    #[test]
+    fn units_and_millimetre_heuristic() {
+        assert_eq!(parse_units("mm"), Ok(0.001));
+        assert_eq!(parse_units("0.01"), Ok(0.01));
+        assert!(parse_units("-1").is_err());
+        let input = RosInput {
+            channels: Vec::new(),
+            messages: Vec::new(),
+            metadata: Vec::new(),
+            warnings: Vec::new(),
+        };
+        let mut mp = Mapper {
+            path: PathBuf::from("x"),
+            input: &input,
+            log0: 0,
+            warnings: Vec::new(),
+        };
+        let metres: Vec<Vector3<f64>> = (0..10)
+            .map(|k| Vector3::new(0.1 * k as f64, 0.2, 1.0))
+            .collect();
+        assert_eq!(guess_scale(&mut mp, "/m", false, &metres), 1.0);
+        assert!(mp.warnings.is_empty());
+        let mm: Vec<Vector3<f64>> = metres.iter().map(|p| p * 1000.0).collect();
+        assert_eq!(guess_scale(&mut mp, "/m", false, &mm), 1e-3);
+        assert_eq!(guess_scale(&mut mp, "/m", true, &metres), 1e-3);
+        assert_eq!(mp.warnings.len(), 2);
+    }
 }
