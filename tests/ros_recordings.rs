@@ -178,6 +178,17 @@ fn topic_roles_and_units() {
     let out = dir.path().join("ros");
     make_ros(&src, &out);
     let bag = out.join("bag.bag");
+    // The bag's topic list (for inspect): 0.2 s of 1000 Hz plate samples = 201 messages.
+    let topics = bodyload::io::ros::bag_topics(&bag).unwrap();
+    let fp1 = topics
+        .iter()
+        .find(|t| t.topic == "/force_plate/FP1/wrench")
+        .unwrap();
+    assert_eq!(
+        (fp1.type_name.as_str(), fp1.messages),
+        ("geometry_msgs/WrenchStamped", 201)
+    );
+    assert_eq!(fp1.last_ns - fp1.first_ns, 200_000_000);
     let full = read_recording(&bag, &ReadOptions::default()).unwrap();
     let opts = bodyload::pipeline::parse_topic_roles(&[
         "markers=/mocap/R*".into(),

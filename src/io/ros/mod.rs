@@ -91,6 +91,43 @@ pub fn read_bag(path: &Path, opts: &ReadOptions) -> Result<Recording> {
     to_recording(path, input, opts)
 }
 
+/// One topic of a ROS 1 bag, as `inspect` would list it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct BagTopic {
+    pub topic: String,
+    /// `pkg/Type`.
+    pub type_name: String,
+    pub messages: usize,
+    /// Earliest and latest record time, ns.
+    pub first_ns: u64,
+    pub last_ns: u64,
+}
+
+/// The topics of a ROS 1 bag (first-seen order) with message counts and time spans — for
+/// `bodyload inspect`, which otherwise reads only MCAP.
+pub fn bag_topics(path: &Path) -> Result<Vec<BagTopic>> {
+    let input = bag::read(path)?;
+    let mut out: Vec<BagTopic> = Vec::new();
+    for m in &input.messages {
+        let ch = &input.channels[m.channel];
+        match out.iter_mut().find(|t| t.topic == ch.topic) {
+            Some(t) => {
+                t.messages += 1;
+                t.first_ns = t.first_ns.min(m.log_time);
+                t.last_ns = t.last_ns.max(m.log_time);
+            }
+            None => out.push(BagTopic {
+                topic: ch.topic.clone(),
+                type_name: ch.type_name.clone(),
+                messages: 1,
+                first_ns: m.log_time,
+                last_ns: m.log_time,
+            }),
+        }
+    }
+    Ok(out)
+}
+
 /// Whether an MCAP scan is a ROS recording: some channel is ROS-encoded and none carries
 /// bodyload's own input schemas (a bodyload recording with an extra ROS `/tf` stays with the
 /// JSON reader).
