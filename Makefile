@@ -3,7 +3,7 @@ CARGO ?= cargo
 BODYLOAD = $(CARGO) run --release --quiet --
 FIXTURES = fixtures/analytic.mcap fixtures/walking.mcap
 
-.PHONY: build test lint fmt bench fixtures example clean
+.PHONY: build test lint fmt bench bench-memory fuzz fixtures example clean
 
 build:
 	$(CARGO) build --release
@@ -19,8 +19,19 @@ lint:
 fmt:
 	$(CARGO) fmt
 
+## Every criterion bench, then one table of them (time, throughput, ratio to the same-run baseline).
 bench:
 	$(CARGO) bench
+	python3 benches/table.py
+
+## Peak memory of `process` on a 10-minute and a 1-hour synthetic session.
+bench-memory:
+	benches/memory.sh
+
+## Each fuzz target for FUZZ_SECONDS (default 120); needs nightly and `cargo install cargo-fuzz`.
+FUZZ_SECONDS ?= 120
+fuzz:
+	FUZZ_SECONDS=$(FUZZ_SECONDS) fuzz/run.sh
 
 ## Regenerate the committed fixtures from `bodyload synth` (a test checks they do not drift).
 fixtures:

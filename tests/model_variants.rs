@@ -171,3 +171,48 @@ fn bad_variants_are_errors() {
     .to_string();
     assert!(e.contains("metres"), "{e}");
 }
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+    /// Conservation for any merge (Eq. 7–9), not only the presets: keep a random subset of the
+    /// 19 segments for a random subject; the merged model has the same total mass, whole-body
+    /// CoM and inertia about it (1e-9 relative), and every standard segment is in exactly one
+    /// merged segment. (Any subset that keeps the root, the upper trunk, is a valid variant.)
+    #[test]
+    fn any_merge_conserves_mass_properties(
+        keep in proptest::collection::vec(proptest::bool::ANY, 19),
+        stature in 1.4f64..2.1,
+        bmi in 17.0f64..35.0,
+        female in proptest::bool::ANY,
+    ) {
+        let d = data();
+        let s = Subject {
+            stature,
+            mass: bmi * stature * stature,
+            sex: if female { Sex::Female } else { Sex::Male },
+        };
+        let base = build(&d, &s, &Variant::default()).expect("whole body");
+        let names: Vec<String> = base
+            .segments
+            .iter()
+            .zip(&keep)
+            .filter(|(g, k)| **k || g.name == "upper_trunk")
+            .map(|(g, _)| g.name.clone())
+            .collect();
+        let variant = Variant::Keep { segments: names.clone(), sagittal: false };
+        let m = build(&d, &s, &variant).map_err(|e| {
+            proptest::test_runner::TestCaseError::fail(format!("{names:?}: {e}"))
+        })?;
+        let (m0, c0, i0) = whole(&base);
+        let (m1, c1, i1) = whole(&m);
+        proptest::prop_assert!((m1 - m0).abs() <= 1e-9 * m0);
+        proptest::prop_assert!((c1 - c0).norm() <= 1e-9 * stature);
+        proptest::prop_assert!((i1 - i0).norm() <= 1e-9 * i0.norm());
+        let mut all: Vec<&String> = m.segments.iter().flat_map(|g| &g.merged).collect();
+        let n = all.len();
+        all.sort();
+        all.dedup();
+        proptest::prop_assert_eq!(all.len(), 19);
+        proptest::prop_assert_eq!(n, 19);
+    }
+}
