@@ -6,7 +6,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 secs="${FUZZ_SECONDS:-120}"
-targets="${FUZZ_TARGETS:-mcap_read c3d_import trc_import mot_import model_parse protocol_parse}"
+targets="${FUZZ_TARGETS:-mcap_read c3d_import trc_import mot_import model_parse protocol_parse ros_decode ros_bag}"
 ref=../shared/reference
 corpus=fuzz/corpus
 mkdir -p "$corpus"
@@ -31,6 +31,11 @@ seed mot_import "$tmp/grf.mot" "$tmp/grf-xml.bin"
 "$bin" model export -o "$tmp/model.toml" >/dev/null
 seed model_parse "$tmp/model.toml"
 seed protocol_parse data/protocols/*.toml
+printf 'std_msgs/Header header\nfloat64 x\nfloat64[3] v\nstring name\nint32[] ids\n================================================================================\nMSG: std_msgs/Header\nuint32 seq\ntime stamp\nstring frame_id\n\0' > "$tmp/def.bin"
+printf '\x00\x01\x00\x00\x01\x00\x00\x00\x02\x00\x00\x00\x03\x00\x00\x00\x04\x00\x00\x00fp12\x00\x00\x00\x00\x00\x00\xf0\x3f' >> "$tmp/def.bin"
+seed ros_decode "$tmp/def.bin"
+printf '#ROSBAG V2.0\n' > "$tmp/magic.bag"
+seed ros_bag "$tmp/magic.bag"
 
 status=0
 for t in $targets; do
