@@ -328,3 +328,87 @@ fn skipping_angles_changes_nothing_else() {
         assert_eq!(full.residual, fast.residual);
     }
 }
+
+/// The plates of the synthetic walk share the load the way two feet do, and together they are
+/// still exactly the whole-body wrench:
+/// * Σ plate forces = Σ m(a − g) (Newton) and Σ plate moments about the lab origin = the rate
+///   of change of angular momentum + moments of the segment weights (Euler), to 1e-9 relative;
+/// * every plate's vertical force is ≥ 0 and a foot in swing (its plate unloaded below 1 N)
+///   carries nothing, while in single support one plate carries everything (to 2 N);
+/// * the centre of pressure of each loaded plate (> 5 % BW) lies within 0.12 m of the line
+///   through that foot's ankle and MTP joints projected on the ground within 0.21 m, and
+///   fore–aft within −0.15 m behind … +0.30 m ahead of the ankle (the foot is ≈0.27 m long).
+///   In single support the CoP is the whole-body one, fixed by the prescribed motion, so these
+///   bounds test the motion too (measured 0.20 m, −0.13…+0.26 m); the old split put both
+///   plates' CoP at the whole-body CoP, −0.26…+0.41 m and 0.30 m lateral.
+#[test]
+fn walking_plates_carry_each_foot() {
+    let m = model("whole-body");
+    let o = opts(2.3);
+    let truth = walking(&m, &o).unwrap();
+    let bw = o.subject.mass * 9.80665;
+    let joint = |name: &str| &m.joints[m.joint_index(name).unwrap()];
+    let feet = [
+        (joint("ankle_r"), joint("mtp_r")),
+        (joint("ankle_l"), joint("mtp_l")),
+    ];
+    let (mut worst_f, mut worst_m) = (0.0f64, 0.0f64);
+    let (mut worst_lat, mut worst_fore, mut worst_aft) = (0.0f64, f64::MIN, f64::MAX);
+    let (mut double, mut single) = (0usize, 0usize);
+    for f in 0..truth.n_frames() {
+        let (motion, ext) = truth.frame(f);
+        let (need_f, need_m) =
+            bodyload::dynamics::required_external_wrench(&m, motion, &Vector3::zeros());
+        let mut sum_f = Vector3::zeros();
+        let mut sum_m = Vector3::zeros();
+        for e in ext {
+            sum_f += e.force;
+            sum_m += e.moment + e.point.cross(&e.force);
+        }
+        worst_f = worst_f.max((sum_f - need_f).norm() / bw);
+        worst_m = worst_m.max((sum_m - need_m).norm() / (bw * o.subject.stature));
+        let loaded: Vec<bool> = ext.iter().map(|e| e.force.z > 1.0).collect();
+        for e in ext {
+            assert!(e.force.z > -1e-9, "negative vertical load {:?}", e.force);
+        }
+        match loaded.iter().filter(|l| **l).count() {
+            2 => double += 1,
+            1 => {
+                single += 1;
+                let e = ext.iter().find(|e| e.force.z > 1.0).unwrap();
+                // The other plate is below 1 N vertically, so below ~2 N in all.
+                assert!((e.force - need_f).norm() < 2.0, "frame {f}");
+            }
+            _ => panic!("frame {f}: no plate loaded"),
+        }
+        for (k, e) in ext.iter().enumerate() {
+            if e.force.z < 0.05 * bw {
+                continue;
+            }
+            // CoP on the plate surface z = 0: horizontal moment about it vanishes.
+            let mo = e.moment + e.point.cross(&e.force);
+            let cop = Vector3::new(-mo.y / e.force.z, mo.x / e.force.z, 0.0);
+            let (a, t) = feet[k];
+            let ank = motion[a.child].point(&a.in_child);
+            let mtp = motion[t.child].point(&t.in_child);
+            let axis = Vector3::new(mtp.x - ank.x, mtp.y - ank.y, 0.0).normalize();
+            let rel = cop - Vector3::new(ank.x, ank.y, 0.0);
+            let along = rel.dot(&axis);
+            let lateral = (rel - along * axis).norm();
+            worst_lat = worst_lat.max(lateral);
+            worst_fore = worst_fore.max(along);
+            worst_aft = worst_aft.min(along);
+        }
+    }
+    println!(
+        "sum error {worst_f:.1e} BW / {worst_m:.1e} BW·H; CoP lateral ≤ {worst_lat:.3} m, \
+         along {worst_aft:.3}…{worst_fore:.3} m; frames double {double}, single {single}"
+    );
+    assert!(worst_f < 1e-9 && worst_m < 1e-9, "{worst_f:e} {worst_m:e}");
+    assert!(double > 0 && single > 0);
+    assert!(worst_lat < 0.21, "lateral CoP offset {worst_lat} m");
+    assert!(
+        worst_aft > -0.15 && worst_fore < 0.30,
+        "CoP along the foot {worst_aft}…{worst_fore} m"
+    );
+}

@@ -10,12 +10,13 @@
 //!
 //! The ground reaction is the total rate of change of momentum of all segments minus gravity
 //! (force) with its moment ([`crate::dynamics::required_external_wrench`]), split between two
-//! long force plates — one per foot lane, right (`FP_R`, y < 0) and left (`FP_L`, y > 0) — by a
-//! smooth gait-phase weight (1 in single support of that foot, shared in double support).
-//! Each plate's share is `w·F` with the moment `w·M_O` taken about its own origin, so the two
-//! sum exactly to the required wrench: a correct inverse dynamics leaves a residual of
-//! round-off only. (Both plates' centres of pressure are then the whole-body CoP; with the
-//! lateral sway it lies near the stance foot.)
+//! long force plates — one per foot lane, right (`FP_R`, y < 0) and left (`FP_L`, y > 0) — the
+//! way feet share it: each plate's centre of pressure rolls under its own stance foot from heel
+//! to metatarsal heads, the swinging foot's plate carries nothing, and in double support the
+//! load passes from the trailing to the leading foot as the whole-body centre of pressure
+//! moves between them ([`Gait::plate_wrenches`]). The two plates sum exactly to the required
+//! wrench (force and moment about any point), so a correct inverse dynamics leaves a residual
+//! of round-off only.
 
 use std::f64::consts::{PI, TAU};
 
@@ -222,6 +223,13 @@ struct RootSeries {
     z: Series,
 }
 
+/// Forward surge of the root, m: ±2 cm twice a stride, braking peak at 10 % of each step
+/// (phase −2·2π·0.1), as in walking's fore–aft ground reaction; with it the single-support
+/// centre of pressure stays within −0.13…+0.26 m of the ankle (±1 cm at phase 0 gave
+/// −0.26…+0.41 m, off the foot).
+const SURGE_AMP: f64 = 0.02;
+const SURGE_PHASE: f64 = -1.2566370614359172;
+
 fn root_series() -> RootSeries {
     RootSeries {
         // Slight forward lean oscillating twice a stride, roll and yaw once.
@@ -233,11 +241,11 @@ fn root_series() -> RootSeries {
             Series::cos(0.0, 2.0, 0.9),
             Series::cos(0.0, 4.0, 0.2),
         ],
-        // Forward surge ±1 cm and vertical bob ±2 cm twice a stride; lateral sway ±2 cm
+        // Forward surge ±2 cm ([`SURGE_AMP`]) and vertical bob ±1 cm twice a stride; lateral sway ±2 cm
         // towards the stance foot (right, −y, in the first half of the stride).
         x: Series {
             mean: 0.0,
-            terms: [(2.0, 0.01, 0.0), (0.0, 0.0, 0.0)],
+            terms: [(2.0, SURGE_AMP, SURGE_PHASE), (0.0, 0.0, 0.0)],
         },
         y: Series {
             mean: 0.0,
@@ -315,6 +323,12 @@ struct Gait {
     omega: f64,
     speed: f64,
     feet: [usize; 2],
+    /// Joint indices of `ankle_r/l` and `mtp_r/l`, and per joint its child segment and centre
+    /// in the child frame (to place the feet's centres of pressure).
+    ankles: [usize; 2],
+    mtps: [usize; 2],
+    joint_child: Vec<usize>,
+    joint_local: Vec<Vector3<f64>>,
     plates: Vec<PlateGeometry>,
 }
 
@@ -350,6 +364,18 @@ impl Gait {
             })
         };
         let feet = [foot("foot_r")?, foot("foot_l")?];
+        let joint = |name: &str| {
+            model.joint_index(name).ok_or_else(|| {
+                Error::BadOption(format!(
+                    "walk: model {:?} has no joint {name:?}; the walk places each foot's \
+                     centre of pressure between its ankle and MTP joints (build the \
+                     whole-body variant)",
+                    model.variant
+                ))
+            })
+        };
+        let ankles = [joint("ankle_r")?, joint("ankle_l")?];
+        let mtps = [joint("mtp_r")?, joint("mtp_l")?];
         let m = model.total_mass();
         if (m - opts.subject.mass).abs() > 1e-6 * opts.subject.mass {
             return Err(Error::BadOption(format!(
@@ -365,6 +391,10 @@ impl Gait {
             omega: TAU * opts.stride_frequency,
             speed: opts.speed,
             feet,
+            ankles,
+            mtps,
+            joint_child: model.joints.iter().map(|j| j.child).collect(),
+            joint_local: model.joints.iter().map(|j| j.in_child).collect(),
             plates: lane_plates(x0 - 1.0, x0 + opts.speed * opts.duration + 1.0),
         })
     }
@@ -441,30 +471,98 @@ impl Gait {
         }
     }
 
-    /// The right foot's share of the ground reaction at gait phase `phi`: 1 in its single
-    /// support, 0 in its swing, smooth in between.
-    fn right_share(&self, phi: f64) -> f64 {
+    /// The contact indicators `[right, left]` at gait phase `phi` ([`contact`]): 1 in stance,
+    /// 0 in swing, C² ramps at heel strike and toe off; `s_r + s_l ≥ 1` everywhere.
+    fn contacts(&self, phi: f64) -> [f64; 2] {
         let u = (phi / TAU).rem_euclid(1.0);
-        let (sr, sl) = (contact(u), contact((u - 0.5).rem_euclid(1.0)));
-        sr / (sr + sl)
+        [contact(u), contact((u - 0.5).rem_euclid(1.0))]
+    }
+
+    /// The point on the ground (z = 0) where foot `k`'s centre of pressure ideally is at gait
+    /// phase `phi`: on the foot's line from the heel to the metatarsal heads, rolling from the
+    /// heel at heel strike to just past the MTP joint at toe off ([`foot_roll_point`]).
+    fn ideal_cop(&self, k: usize, phi: f64, motion: &[SegmentMotion]) -> Vector3<f64> {
+        let u = (phi / TAU - if k == 0 { 0.0 } else { 0.5 }).rem_euclid(1.0);
+        let u = if u > 0.9 { u - 1.0 } else { u };
+        let at = |j: usize, m: &[SegmentMotion]| m[self.joint_child[j]].point(&self.joint_local[j]);
+        let ankle = at(self.ankles[k], motion);
+        let mtp = at(self.mtps[k], motion);
+        foot_roll_point(&ankle, &mtp, u)
     }
 
     /// The two plates' wrenches (lab: force, moment about the plate origin) for a motion.
+    ///
+    /// The whole-body wrench `(F, M_O)` is fixed by the motion. It is applied at its centre of
+    /// pressure `P` on the ground with the free moment `T ẑ`; each plate carries the share
+    /// `w_k F` at its own point `p_k` with the free moment `w_k T ẑ`, where
+    /// * `p_k = c_k + δ` with `c_k` the foot's ideal point ([`Gait::ideal_cop`]) and `δ` the
+    ///   common offset that makes `Σ w_k p_k = P` — so `Σ_k` of the plates' forces is `F` and
+    ///   their moments about any point sum to the whole-body moment exactly;
+    /// * `w_R` is the share that puts `P` closest to the segment `c_L → c_R` (the projection),
+    ///   limited to `[1 − s_L, s_R]` by the contact indicators, so a swinging foot carries
+    ///   nothing, single support carries everything, and in double support the load passes
+    ///   from the trailing to the leading foot as the body's CoP moves between them.
+    ///
+    /// In single support `p_k = P` (the motion decides the CoP); in double support each
+    /// plate's CoP stays within `|δ|` of its foot (the test bounds it).
     fn plate_wrenches(
         &self,
         model: &Model,
         t: f64,
         motion: &[SegmentMotion],
     ) -> [(Vector3<f64>, Vector3<f64>); 2] {
-        let w = self.right_share(self.omega * t);
-        let shares = [w, 1.0 - w];
+        let phi = self.omega * t;
+        let s = self.contacts(phi);
+        let o = Vector3::zeros();
+        let (f, m_o) = required_external_wrench(model, motion, &o);
         let mut out = [(Vector3::zeros(), Vector3::zeros()); 2];
+        if f.z <= 1e-6 * model.total_mass() * model.gravity.norm() {
+            // No upward load (not a walk any more): split by the contacts, about each origin.
+            let w = s[0] / (s[0] + s[1]);
+            for (k, plate) in self.plates.iter().enumerate() {
+                let share = if k == 0 { w } else { 1.0 - w };
+                let (fk, mk) = required_external_wrench(model, motion, &plate.origin);
+                out[k] = (share * fk, share * mk);
+            }
+            return out;
+        }
+        // Centre of pressure on z = 0: the horizontal moment about P vanishes.
+        let p = Vector3::new(-m_o.y / f.z, m_o.x / f.z, 0.0);
+        let free = m_o.z - p.cross(&f).z;
+        let c = [
+            self.ideal_cop(0, phi, motion),
+            self.ideal_cop(1, phi, motion),
+        ];
+        let d = c[0] - c[1];
+        let w_proj = if d.norm_squared() > 1e-12 {
+            (p - c[1]).dot(&d) / d.norm_squared()
+        } else {
+            0.5
+        };
+        // `s_r + s_l ≥ 1` up to round-off; `min` keeps the interval ordered.
+        let w = w_proj.clamp((1.0 - s[1]).min(s[0]), s[0]);
+        let shares = [w, 1.0 - w];
+        let delta = p - (w * c[0] + (1.0 - w) * c[1]);
         for (k, plate) in self.plates.iter().enumerate() {
-            let (f, m) = required_external_wrench(model, motion, &plate.origin);
-            out[k] = (shares[k] * f, shares[k] * m);
+            let pk = c[k] + delta;
+            let fk = shares[k] * f;
+            let mk = (pk - plate.origin).cross(&fk) + Vector3::new(0.0, 0.0, shares[k] * free);
+            out[k] = (fk, mk);
         }
         out
     }
+}
+
+/// Ideal centre of pressure of a stance foot on the ground (z = 0) at stance time `u`
+/// (stride fraction since its heel strike; < 0 just before it): on the line through the
+/// ankle and MTP joint centres (projected on the ground), from 0.35 of the ankle–MTP distance
+/// behind the ankle (the heel) at `u ≤ 0` to 1.05 of it ahead (just past the metatarsal heads)
+/// at toe off `u = 0.6`, linearly in between — the heel-to-toe roll of Perry's rockers.
+pub fn foot_roll_point(ankle: &Vector3<f64>, mtp: &Vector3<f64>, u: f64) -> Vector3<f64> {
+    let s = -0.35 + 1.4 * (u / 0.6).clamp(0.0, 1.0);
+    let a = Vector3::new(ankle.x, ankle.y, 0.0);
+    let m = Vector3::new(mtp.x, mtp.y, 0.0);
+    a + s * (m - a)
 }
 
 /// Stance indicator of one foot at stride fraction `u` (0 = its heel strike): rises over
