@@ -175,3 +175,19 @@ impl EnergyState {
         }
     }
 }
+
+/// Calories (thermochemical) to joules.
+const CAL_TO_J: f64 = 4.184;
+
+/// Ralston's regression of the gross metabolic rate of level walking (Ralston 1958, the
+/// comparison of the paper's Fig. 5): `E = 29 + 0.0053 v²` cal·kg⁻¹·min⁻¹ with the walking
+/// speed `v` in m/min.
+pub fn ralston_cal_per_kg_min(speed_m_per_min: f64) -> f64 {
+    29.0 + 0.0053 * speed_m_per_min * speed_m_per_min
+}
+
+/// [`ralston_cal_per_kg_min`] in SI: walking speed in m/s in, W/kg out
+/// (`× 4.184 J/cal / 60 s/min`; 1.3 m/s → 4.27 W/kg).
+pub fn ralston_w_per_kg(speed_m_s: f64) -> f64 {
+    ralston_cal_per_kg_min(60.0 * speed_m_s.abs()) * CAL_TO_J / 60.0
+}

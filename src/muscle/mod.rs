@@ -98,6 +98,34 @@ impl Default for MuscleOptions {
     }
 }
 
+/// How the muscle state (lengths, CE velocity) that a frame's tension is computed with is
+/// obtained.
+///
+/// *Why not only the paper's way.* [`StateUpdate::Explicit`] is §2.5 as written: the lengths
+/// and velocity of the previous step. It is an explicit scheme for a stiff system: for a
+/// short-fibred, long-tendoned muscle (soleus: `L̄^M` 4.3 cm, `L̄^T` 33 cm) a change of tension
+/// `ΔF` moves the fibre by `L̄^T ΔF/(E Ā^T)` — at 5 kN about 1 cm, a quarter of the fibre —
+/// within one frame, so the next frame sees a CE velocity of `±1 m/s` (and a ξ far from 1);
+/// `h(η̇)` then drops or rises by a large factor, the recruitment moves the load to or from
+/// the muscle, and the tendon recoils the other way: a period-2 oscillation (0 ↔ 5 kN frame to
+/// frame on the synthetic walk). [`StateUpdate::Predicted`] (the default) is a
+/// predictor–corrector that removes the feedback through the velocity.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StateUpdate {
+    /// §2.5 verbatim: lengths and CE velocity of the previous frame; after the solve, the
+    /// lengths at this frame (Eq. 17–20) and the backward-difference velocity
+    /// ([`MuscleState::update`]).
+    Explicit,
+    /// Before the solve, the lengths at this frame's `ΔL^MT` with the previous tension held
+    /// and the CE velocity of that motion ([`MuscleState::predict`]); after it, the lengths
+    /// at the tension found ([`MuscleState::settle`]). The tendon's stretch follows the
+    /// tension one frame late, as in the paper, but its recoil is not differentiated into a
+    /// velocity.
+    #[default]
+    Predicted,
+}
+
 /// The constant parameters of one muscle, SI.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MuscleParams {
@@ -560,6 +588,45 @@ impl MuscleState {
         let (mut s, _) = at(0.5 * (lo + hi));
         s.l_ce_dot = 0.0;
         s
+    }
+
+    /// The predictor of [`StateUpdate::Predicted`], before the solve of a frame: the lengths at
+    /// this frame's musculotendon change `ΔL^MT` (Eq. 17–20) with the tension and contractile
+    /// force of the last solve held, and the CE velocity `(L^CE_pred − L^CE_old) / dt` (s, > 0).
+    /// Both lengths carry the same forces, so the velocity is the one the motion imposes, free
+    /// of the tendon's recoil between two solves (which drives the explicit scheme's period-2
+    /// oscillation, see [`StateUpdate`]).
+    pub fn predict(&mut self, p: &MuscleParams, delta_l_mt: f64, dt: f64) -> Result<()> {
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(bad(
+                &p.name,
+                format!("state prediction needs a positive frame step, got {dt} s"),
+            ));
+        }
+        let old = self.l_ce;
+        let (f_t, f_ce) = (self.tension, self.f_ce);
+        self.set_lengths(p, delta_l_mt, f_t, f_ce);
+        self.l_ce_dot = (self.l_ce - old) / dt; // backward difference at constant force
+        Ok(())
+    }
+
+    /// The corrector of [`StateUpdate::Predicted`], after the solve: the lengths (Eq. 17–20) at
+    /// the same `ΔL^MT` with the tension and CE force the solve found at this (predicted)
+    /// state, so the carried lengths agree with the tension; the velocity of the prediction is
+    /// kept (it is the velocity the tension was computed with).
+    ///
+    /// `relaxation` ∈ (0, 1]: the carried forces move by that fraction of the way from the
+    /// last carried ones to the solve's (1 = the solve's forces). Below 1 it damps the
+    /// remaining frame-to-frame feedback through the lengths (tendon stretch → ξ → `k(ξ)` →
+    /// recruitment); it acts as a first-order lag of `dt/relaxation` on the tendon stretch.
+    pub fn settle(&mut self, p: &MuscleParams, delta_l_mt: f64, q: f64, relaxation: f64) {
+        let w = relaxation.clamp(f64::MIN_POSITIVE, 1.0);
+        let f_t = self.tension + w * (self.tension(p, q) - self.tension);
+        let f_ce = self.f_ce + w * (self.contractile_force(p, q) - self.f_ce);
+        let v = self.l_ce_dot;
+        self.set_lengths(p, delta_l_mt, f_t, f_ce);
+        self.l_ce_dot = v;
+        self.q = q;
     }
 
     /// The state update after a solve (§2.5 end; Eq. 17–20): with the active state `q` found

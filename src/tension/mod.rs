@@ -65,16 +65,26 @@
 //! status ([`Status::MaxIterations`] / [`Status::Failed`]), its q stays finite and the reserve
 //! closes the balance; the frame continues. Nothing in a [`TensionFrame`] is NaN.
 //!
-//! ## Known limitation: the explicit state update can oscillate
-//! Using the previous step's lengths (§2.5) is an explicit scheme. For short-fibred,
-//! long-tendoned muscles (soleus: `L̄^M` 4.3 cm, `L̄^T` 33 cm) a large tension stretches the
-//! tendon (Eq. 18) by a good part of the fibre length, so the next frame's fibre is short and
-//! fast-shortening (low `k`, low `h`), the muscle drops out, the tendon recoils, and so on: on
-//! the synthetic walk at 100 Hz the soleus alternates between ~0 and ~5 kN from frame to frame
-//! in mid-to-late stance (ξ 0.45 ↔ 0.85, `L̇^CE` ±1.4 m/s). Reported, not damped here.
+//! ## The state update: the paper's explicit scheme oscillates; the default does not
+//! Using the previous step's lengths (§2.5, [`StateUpdate::Explicit`]) is an explicit scheme.
+//! For short-fibred, long-tendoned muscles (soleus: `L̄^M` 4.3 cm, `L̄^T` 33 cm) a large
+//! tension stretches the tendon (Eq. 18) by a good part of the fibre length, so the next
+//! frame's fibre is short and fast-shortening (low `k`, low `h`), the muscle drops out, the
+//! tendon recoils, and so on: on the synthetic walk at 100 Hz the soleus alternated between ~0
+//! and ~5 kN frame to frame (ξ 0.45 ↔ 0.85, `L̇^CE` ±1.4 m/s), and the spurious shortening
+//! heat and work doubled the energy rate. The default [`StateUpdate::Predicted`] computes each
+//! frame's tension at this frame's lengths with the last carried force
+//! ([`MuscleState::predict`]: the velocity is then the motion's, not the tendon's recoil) and
+//! after the solve moves the carried force half-way to the new one
+//! ([`MuscleState::settle`], [`TensionOptions::relaxation`] = 0.5), which damps the remaining
+//! feedback through the tendon stretch. `tests/tension_smooth.rs` measures the alternating
+//! component of every muscle's tension: explicit 44 %, predicted 17 %, predicted + relaxation
+//! 2.5 % of the peak on the synthetic walk.
 
 // Per-axis kernels over parallel arrays read clearest with index loops.
 #![allow(clippy::needless_range_loop)]
+
+pub mod gait;
 
 use nalgebra::{Isometry3, Vector3};
 use serde::Serialize;
@@ -83,12 +93,15 @@ use crate::dynamics::DynamicsFrame;
 use crate::energy::{basal_rate, muscle_rates, EnergyRates, EnergyState};
 use crate::geometry::{GeometryFrame, MuscleGeometry};
 use crate::model::{Axis, ChainGroup, Model};
-use crate::muscle::{MuscleOptions, MuscleParams, MuscleState, TensionCoeffs};
+use crate::muscle::{MuscleOptions, MuscleParams, MuscleState, StateUpdate, TensionCoeffs};
 use crate::recruitment::{
     solve_into, RecruitmentProblem, Solution, SolveOptions, Solver, Status, Workspace,
     DEFAULT_RESERVE_WEIGHT,
 };
 use crate::{Error, Result};
+
+/// Default [`TensionOptions::relaxation`].
+pub const RELAXATION: f64 = 0.5;
 
 /// Options of the muscle stage (recorded in the provenance).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -112,6 +125,12 @@ pub struct TensionOptions {
     pub se_slack_fraction: f64,
     /// Most solves for the isometric initial state of the first frame (module notes).
     pub initial_passes: u32,
+    /// How the state of each solve is obtained ([`StateUpdate`]; default
+    /// [`StateUpdate::Predicted`], the paper's [`StateUpdate::Explicit`] on request).
+    pub state_update: StateUpdate,
+    /// Relaxation of the carried forces in [`StateUpdate::Predicted`]
+    /// ([`MuscleState::settle`]), in (0, 1]; 1 = none.
+    pub relaxation: f64,
 }
 
 fn serialize_solver<S: serde::Serializer>(
@@ -140,6 +159,8 @@ impl Default for TensionOptions {
             max_tendon_strain: m.max_tendon_strain,
             se_slack_fraction: m.se_slack_fraction,
             initial_passes: 8,
+            state_update: StateUpdate::default(),
+            relaxation: RELAXATION,
         }
     }
 }
@@ -625,6 +646,13 @@ impl TensionStage {
             }
         }
 
+        // The predictor of StateUpdate::Predicted: this frame's lengths at the last tension.
+        if let (Some(dt), StateUpdate::Predicted) = (dt, self.opts.state_update) {
+            for m in 0..self.params.len() {
+                let dl = self.delta_mt(m);
+                self.states[m].predict(&self.params[m], dl, dt)?;
+            }
+        }
         let passes = if first { self.opts.initial_passes } else { 1 };
         let mut iterations = std::mem::take(&mut self.iterations);
         iterations.iter_mut().for_each(|i| *i = 0);
@@ -658,9 +686,12 @@ impl TensionStage {
             let p = &self.params[m];
             let q = self.frame.q[m];
             self.frame.energy[m] = muscle_rates(p, &self.states[m], q);
-            match dt {
-                Some(dt) => self.states[m].update(p, dl, q, dt)?,
-                None => self.states[m] = MuscleState::isometric(p, dl, q),
+            match (dt, self.opts.state_update) {
+                (Some(dt), StateUpdate::Explicit) => self.states[m].update(p, dl, q, dt)?,
+                (Some(_), StateUpdate::Predicted) => {
+                    self.states[m].settle(p, dl, q, self.opts.relaxation)
+                }
+                (None, _) => self.states[m] = MuscleState::isometric(p, dl, q),
             }
             let s = &self.states[m];
             self.frame.fibre_length[m] = s.l_m;
