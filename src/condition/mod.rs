@@ -731,22 +731,32 @@ pub const MAX_POSITION_M: f64 = 1_000.0;
 /// about 10 body weights (≈ 8 kN), and plates saturate near 10–20 kN.
 pub const MAX_PLATE_FORCE_N: f64 = 20_000.0;
 
+/// The first axis of `v` whose finite value exceeds `limit` in magnitude (non-finite values
+/// are reported by the checks that name them as such).
+fn implausible_axis(v: &Vector3<f64>, limit: f64) -> Option<&'static str> {
+    ["x", "y", "z"]
+        .into_iter()
+        .zip(v.iter())
+        .find(|(_, c)| c.is_finite() && c.abs() > limit)
+        .map(|(a, _)| a)
+}
+
 /// Values that are finite but physically impossible stop the job, naming the field and the
 /// time: filtering would smear them over their neighbours and every load downstream.
 fn check_plausible(rec: &Recording) -> Result<()> {
     if let Some(m) = &rec.markers {
         let n = m.names.len().max(1);
-        if let Some((k, p)) = m
-            .positions
-            .iter()
-            .enumerate()
-            .find(|(_, p)| p.iter().any(|c| c.abs() > MAX_POSITION_M))
-        {
+        if let Some((k, p, axis)) = m.positions.iter().enumerate().find_map(|(k, p)| {
+            implausible_axis(p, MAX_POSITION_M).map(|axis| (k, p, axis))
+        }) {
             let (frame, marker) = (k / n, k % n);
             return Err(bad_value(
                 rec,
                 &m.topic,
-                m.names.get(marker).cloned().unwrap_or_default(),
+                format!(
+                    "{}.{axis}",
+                    m.names.get(marker).map(String::as_str).unwrap_or("?")
+                ),
                 m.times.get(frame).copied().unwrap_or(f64::NAN),
                 &format!(
                     "marker at ({:.6e}, {:.6e}, {:.6e}) m is more than {MAX_POSITION_M} m from the                      lab origin: a glitch or a unit error (bodyload reads metres); remove the                      sample (a missing marker is null) or fix the units",
@@ -760,7 +770,7 @@ fn check_plausible(rec: &Recording) -> Result<()> {
             .force
             .iter()
             .enumerate()
-            .find(|(_, f)| f.norm() > MAX_PLATE_FORCE_N)
+            .find(|(_, f)| f.norm().is_finite() && f.norm() > MAX_PLATE_FORCE_N)
         {
             return Err(bad_value(
                 rec,
@@ -776,16 +786,19 @@ fn check_plausible(rec: &Recording) -> Result<()> {
     }
     if let Some(p) = &rec.poses {
         let n = p.segments.len().max(1);
-        if let Some((k, _)) = p
+        if let Some((k, axis)) = p
             .origins
             .iter()
             .enumerate()
-            .find(|(_, o)| o.iter().any(|c| c.abs() > MAX_POSITION_M))
+            .find_map(|(k, o)| implausible_axis(o, MAX_POSITION_M).map(|axis| (k, axis)))
         {
             return Err(bad_value(
                 rec,
                 &p.topic,
-                p.segments.get(k % n).cloned().unwrap_or_default(),
+                format!(
+                    "{}.origin.{axis}",
+                    p.segments.get(k % n).map(String::as_str).unwrap_or("?")
+                ),
                 p.times.get(k / n).copied().unwrap_or(f64::NAN),
                 &format!(
                     "segment origin more than {MAX_POSITION_M} m from the lab origin: a glitch                      or a unit error (bodyload reads metres)"
