@@ -51,6 +51,11 @@ pub const JOINT_PASSIVE_TORQUE: &str = "/joint/passive_torque";
 pub const JOINT_MUSCLE_TORQUE: &str = "/joint/muscle_torque";
 /// Quality of the dynamics: the wrench left at the root (residual).
 pub const QUALITY_DYNAMICS: &str = "/quality/dynamics";
+/// Markers reconstructed from camera observations (`bodyload.MarkerFrame`, like any marker
+/// input), m, lab frame.
+pub const MARKERS_RECONSTRUCTED: &str = "/markers/reconstructed";
+/// Per reconstructed marker: RMS reprojection residual (sensor units) and cameras used.
+pub const QUALITY_RECONSTRUCTION: &str = "/quality/reconstruction";
 
 /// Builds one JSON object as text, in insertion order.
 #[derive(Debug, Default, Clone)]

@@ -89,6 +89,10 @@ pub enum Error {
     /// Inputs to a dynamics computation that do not fit the model (sizes, indices, geometry).
     #[error("inverse dynamics: {0}")]
     Dynamics(String),
+    /// A camera that cannot be used: no or degenerate calibration, too few or coplanar
+    /// calibration points (issue 9).
+    #[error("camera {camera:?}: {what}")]
+    Camera { camera: String, what: String },
 }
 
 impl Error {

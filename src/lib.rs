@@ -28,6 +28,7 @@
 //! Units are SI everywhere inside (m, kg, s, N, N·m, J, W, rad); conversions happen at the
 //! edges (importers, display), once.
 
+pub mod cameras;
 pub mod channels;
 pub mod condition;
 pub mod diff;

@@ -29,6 +29,9 @@ pub struct Recording {
     pub subject: Option<Subject>,
     /// Segment poses carried by the recording itself (rigid bodies, synthetic ground truth).
     pub poses: Option<PoseTrack>,
+    /// Raw 2-D camera observations and camera calibrations (issue 9), when the recording has
+    /// them; the pipeline reconstructs `markers` from them when there are no 3-D markers.
+    pub cameras: Option<crate::cameras::CameraRecording>,
     /// Every metadata record as read (name → key/value map), for provenance.
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
     /// What the reader noticed and worked around (truncation, reordering, …).

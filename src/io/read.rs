@@ -143,6 +143,23 @@ pub fn read_recording(path: &Path, opts: &ReadOptions) -> Result<Recording> {
         rec.poses = Some(decode_poses(&ctx, &topic, &msgs)?);
     }
 
+    // Camera observations (issue 9): decoded by crate::cameras, reconstructed in the pipeline.
+    let mut cameras = crate::cameras::file::ObservationDecoder::default();
+    for topic in select(&sc, None, schema::CAMERA_OBSERVATION, "camera")? {
+        for m in messages_on(&sc, &ctx, &topic, &mut rec.warnings)? {
+            let v = parse_json(&ctx, &topic, m)?;
+            cameras
+                .push(&topic, ctx.t(m.log_time), &v)
+                .map_err(|e| ctx.bad_message(&topic, m.log_time, e))?;
+        }
+    }
+    for (name, map) in sc.metadata.iter().filter(|(n, _)| n == schema::CAMERA) {
+        cameras
+            .metadata(map)
+            .map_err(|e| bad_meta(path, name, &e))?;
+    }
+    rec.cameras = cameras.finish();
+
     // Metadata.
     let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
     for (name, map) in &sc.metadata {

@@ -38,6 +38,12 @@ schema!(
     "foxglove.FrameTransforms",
     "input/foxglove.FrameTransforms.schema.json"
 );
+schema!(
+    CAMERA_OBSERVATION,
+    CAMERA_OBSERVATION_SCHEMA,
+    "bodyload.CameraObservation",
+    "input/bodyload.CameraObservation.schema.json"
+);
 // Output channels.
 schema!(
     CONDITIONED_MARKERS,
@@ -135,7 +141,19 @@ schema!(
     "bodyload.RecruitmentQuality",
     "output/bodyload.RecruitmentQuality.schema.json"
 );
+schema!(
+    RECONSTRUCTION_QUALITY,
+    RECONSTRUCTION_QUALITY_SCHEMA,
+    "bodyload.ReconstructionQuality",
+    "output/bodyload.ReconstructionQuality.schema.json"
+);
 // Metadata records (the schema describes the record's key/value map).
+schema!(
+    CAMERA,
+    CAMERA_SCHEMA,
+    "bodyload.camera",
+    "metadata/bodyload.camera.schema.json"
+);
 schema!(
     SUBJECT,
     SUBJECT_SCHEMA,
@@ -262,6 +280,21 @@ pub const ALL: &[(&str, &str, &str)] = &[
         PROVENANCE,
         "metadata/bodyload.provenance.schema.json",
         PROVENANCE_SCHEMA,
+    ),
+    (
+        CAMERA_OBSERVATION,
+        "input/bodyload.CameraObservation.schema.json",
+        CAMERA_OBSERVATION_SCHEMA,
+    ),
+    (
+        RECONSTRUCTION_QUALITY,
+        "output/bodyload.ReconstructionQuality.schema.json",
+        RECONSTRUCTION_QUALITY_SCHEMA,
+    ),
+    (
+        CAMERA,
+        "metadata/bodyload.camera.schema.json",
+        CAMERA_SCHEMA,
     ),
 ];
 

@@ -367,6 +367,26 @@ pub fn write_recording(
             msgs.push((log, order, ch, ser(&json!({ "transforms": list }))));
         }
     }
+    // Camera observations and calibrations (issue 9).
+    let camera_meta = rec.cameras.as_ref().map(|c| {
+        let mut chans: Vec<(String, ChannelId)> = Vec::new();
+        for (topic, t, data) in crate::cameras::file::observation_messages(c) {
+            let ch = match chans.iter().find(|(k, _)| *k == topic) {
+                Some((_, ch)) => *ch,
+                None => {
+                    let s = (
+                        schema::CAMERA_OBSERVATION,
+                        schema::CAMERA_OBSERVATION_SCHEMA,
+                    );
+                    let ch = w.add_channel(&topic, s.0, s.1)?;
+                    chans.push((topic.clone(), ch));
+                    ch
+                }
+            };
+            msgs.push((ns(rec.t0_ns, t), order + 1, ch, data));
+        }
+        Ok::<_, Error>(crate::cameras::file::metadata_records(c))
+    });
     msgs.sort_by_key(|(t, o, _, _)| (*t, *o));
     for (t, _, ch, data) in &msgs {
         w.write(*ch, *t, data)?;
@@ -398,6 +418,9 @@ pub fn write_recording(
             map.insert("segment".to_string(), seg.clone());
         }
         w.add_metadata(schema::FORCE_PLATE, map)?;
+    }
+    for (name, map) in camera_meta.transpose()?.into_iter().flatten() {
+        w.add_metadata(&name, map)?;
     }
     for (name, map) in extra_metadata {
         w.add_metadata(name, map.clone())?;

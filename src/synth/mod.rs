@@ -8,6 +8,7 @@
 //! [`SynthOptions::seed`], so a seed gives the same recording on every machine.
 
 pub mod analytic;
+pub mod cameras;
 pub mod markers;
 mod noise;
 pub mod walking;
@@ -213,6 +214,7 @@ pub fn analytic_recording(opts: &SynthOptions) -> Result<Recording> {
         subject: Some(analytic::subject()),
         poses: None,
         metadata: synth_metadata("analytic", opts),
+        cameras: None,
         warnings: Vec::new(),
     })
 }

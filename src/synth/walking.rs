@@ -663,6 +663,7 @@ pub fn walking_recording(model: &Model, opts: &WalkOptions) -> Result<Recording>
         subject: Some(opts.subject),
         poses: Some(poses),
         metadata,
+        cameras: None,
         warnings: Vec::new(),
     })
 }
