@@ -48,7 +48,7 @@ enum Command {
 bodyload process session.mcap -o out.mcap --rate 200 --cutoff 8 --variant gait\n  \
 bodyload process session.mcap -o out.mcap --topics markers=/vicon/markers --topics plate=/fp/left"
     )]
-    Process(ProcessArgs),
+    Process(Box<ProcessArgs>),
     /// Compare the derived channels of two outputs (e.g. two model variants) field by field.
     #[command(
         after_help = "Exit codes (like diff): 0 the same within --tolerance, 1 different, 2 error.\n\n\
@@ -77,6 +77,37 @@ bodyload import walk.trc walk_grf.mot walk_grf.xml -o walk.mcap --mass 72.6 --st
     /// The body model: show it, or export the embedded standard model to edit.
     #[command(subcommand)]
     Model(ModelCommand),
+    /// Cameras of recordings of raw 2-D observations (PSD cameras): calibrate them.
+    #[command(subcommand)]
+    Cameras(CamerasCommand),
+}
+
+#[derive(Subcommand)]
+enum CamerasCommand {
+    /// Calibrate the cameras from a recording of a calibration object with known 3-D points:
+    /// linear DLT, then Levenberg–Marquardt over all cameras; prints each camera's
+    /// reprojection error (RMS, worst point) and the 3-D residual on the known points.
+    #[command(
+        after_help = "Examples:\n  bodyload synth --motion calibration --cameras 3 -o calib.mcap   # also writes calib.points.toml\n  \
+bodyload cameras calibrate calib.mcap --points calib.points.toml -o cameras.toml\n  \
+bodyload process walk.mcap --cameras cameras.toml -o walk.loads.mcap"
+    )]
+    Calibrate {
+        /// The calibration recording (bodyload.CameraObservation channels).
+        recording: PathBuf,
+        /// The known points: TOML `[points]` NAME = [x, y, z] (m, lab), or JSON.
+        #[arg(long, value_name = "FILE")]
+        points: PathBuf,
+        /// Where to write the cameras (TOML, or JSON for *.json).
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Also estimate Brown lens distortion (k1, k2, k3, p1, p2).
+        #[arg(long)]
+        distortion: bool,
+        /// Print the report as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 #[derive(Args)]
@@ -154,6 +185,10 @@ struct ProcessArgs {
     /// Print the run summary as JSON on stdout.
     #[arg(long)]
     json: bool,
+    /// Cameras (TOML/JSON from `bodyload cameras calibrate`) for a recording of camera
+    /// observations; the 3-D markers are reconstructed from them first.
+    #[arg(long, value_name = "FILE")]
+    cameras: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -237,11 +272,28 @@ struct SynthArgs {
     noise: f64,
     /// Which motion: analytic (independent marker trajectories, for conditioning) or walking
     /// (the whole-body model walking, with consistent force plates and segment poses).
-    #[arg(long, default_value = "analytic", value_parser = ["analytic", "walking"])]
+    #[arg(long, default_value = "analytic", value_parser = ["analytic", "walking", "calibration"])]
     motion: String,
     /// Leave out the deliberate marker gaps.
     #[arg(long)]
     no_gaps: bool,
+    /// Virtual cameras instead of 3-D markers: the walk (--motion walking) as 2-D camera
+    /// observations, or (--motion calibration) a calibration-frame recording of the same
+    /// cameras plus its known points in <output stem>.points.toml.
+    #[arg(long, value_name = "N")]
+    cameras: Option<usize>,
+    /// Camera sensor noise, standard deviation as a fraction of the sensor range
+    /// (0.0005 = 0.05 %).
+    #[arg(
+        long,
+        value_name = "FRACTION",
+        default_value_t = 0.0,
+        requires = "cameras"
+    )]
+    camera_noise: f64,
+    /// Probability that a camera loses a marker in a frame (occlusion).
+    #[arg(long, value_name = "P", default_value_t = 0.0, requires = "cameras")]
+    occlusion: f64,
 }
 
 #[derive(Subcommand)]
@@ -307,10 +359,41 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
         Command::Import(args) => import(args),
         Command::Diff(args) => diff(args),
         Command::Model(cmd) => model(cmd),
+        Command::Cameras(cmd) => cameras(cmd),
     }
 }
 
-fn process(a: ProcessArgs) -> anyhow::Result<u8> {
+fn cameras(cmd: CamerasCommand) -> anyhow::Result<u8> {
+    let CamerasCommand::Calibrate {
+        recording,
+        points,
+        output,
+        distortion,
+        json,
+    } = cmd;
+    let rec = bodyload::io::read_recording(&recording, &Default::default())
+        .with_context(|| format!("cannot read {}", recording.display()))?;
+    let pts = bodyload::cameras::read_points_file(&points)
+        .with_context(|| format!("cannot read the calibration points {}", points.display()))?;
+    let cam_rec = rec.cameras.unwrap_or_default();
+    let opts = bodyload::cameras::CalibrationOptions {
+        distortion,
+        ..Default::default()
+    };
+    let (cams, report) = bodyload::cameras::calibrate(&cam_rec, &pts, &opts)
+        .with_context(|| format!("cannot calibrate the cameras of {}", recording.display()))?;
+    bodyload::cameras::write_camera_file(&output, &cams)
+        .with_context(|| format!("cannot write {}", output.display()))?;
+    if json {
+        out(&format!("{}\n", serde_json::to_string_pretty(&report)?))?;
+    } else {
+        out(&report.to_string())?;
+    }
+    eprintln!("wrote {}", output.display());
+    Ok(0)
+}
+
+fn process(a: Box<ProcessArgs>) -> anyhow::Result<u8> {
     let opts = ProcessOptions {
         condition: ConditionOptions {
             rate: a.rate,
@@ -335,6 +418,7 @@ fn process(a: ProcessArgs) -> anyhow::Result<u8> {
         geometry: a.geometry,
         recruitment: a.recruitment == "on",
         tension: Default::default(),
+        cameras: a.cameras.clone(),
     };
     let command_line: Vec<String> = std::env::args().collect();
     if let Some(out_dir) = &a.out_dir {
@@ -462,6 +546,25 @@ fn diff(a: DiffArgs) -> anyhow::Result<u8> {
 }
 
 fn synth(a: SynthArgs) -> anyhow::Result<u8> {
+    if let Some(n) = a.cameras {
+        let opts = bodyload::synth::cameras::CameraSynthOptions {
+            cameras: n,
+            noise: a.camera_noise,
+            occlusion: a.occlusion,
+            seed: a.seed,
+            ..Default::default()
+        };
+        bodyload::synth::cameras::synth_cameras_to_file(
+            &a.output, &a.motion, a.duration, a.rate, &opts,
+        )
+        .with_context(|| format!("cannot write {}", a.output.display()))?;
+        if a.motion == "calibration" {
+            let points = bodyload::synth::cameras::points_path(&a.output);
+            eprintln!("wrote {}", points.display());
+        }
+        eprintln!("wrote {}", a.output.display());
+        return Ok(0);
+    }
     pipeline::synth_to_file(
         &a.output,
         &a.motion,

@@ -64,6 +64,9 @@ pub struct ProcessOptions {
     pub recruitment: bool,
     /// Options of the muscle stage.
     pub tension: crate::tension::TensionOptions,
+    /// A camera file (`bodyload cameras calibrate` output) for recordings of camera
+    /// observations; overrides the recording's `bodyload.camera` records of the same id.
+    pub cameras: Option<PathBuf>,
 }
 
 impl Default for ProcessOptions {
@@ -80,6 +83,7 @@ impl Default for ProcessOptions {
             geometry: false,
             recruitment: false,
             tension: crate::tension::TensionOptions::default(),
+            cameras: None,
         }
     }
 }
@@ -210,7 +214,13 @@ pub fn process(
 
     // 1. Read.
     progress.stage("reading", 0);
-    let rec = io::read_recording(input, &opts.topics)?;
+    let mut rec = io::read_recording(input, &opts.topics)?;
+    // 1b. Camera observations and no 3-D markers (issue 9): reconstruct the markers first;
+    // everything downstream reads them as any marker input.
+    let mut camera_channels = Vec::new();
+    if let Some(r) = crate::cameras::reconstruct_recording(&mut rec, opts.cameras.as_deref())? {
+        camera_channels = crate::cameras::write_reconstruction(&mut writer, rec.t0_ns, &r)?;
+    }
     if rec.poses.is_none() {
         // Without segment poses the job needs at least markers or plates to condition.
         io::require_channels(&rec, rec.plates.is_empty(), false)?;
@@ -229,7 +239,7 @@ pub fn process(
         rate: cond.rate,
         duration: cond.times.last().copied().unwrap_or(0.0)
             - cond.times.first().copied().unwrap_or(0.0),
-        channels: BTreeMap::new(),
+        channels: camera_channels.into_iter().collect(),
         gaps_filled: cond.gaps.iter().filter(|g| g.filled).count(),
         gaps_left: cond.gaps.iter().filter(|g| !g.filled).count(),
         max_residual_force_bw: None,

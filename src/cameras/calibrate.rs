@@ -15,6 +15,7 @@
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix4, Rotation3, Vector2, Vector3};
 use serde::Serialize;
 
+use super::above;
 use super::model::{camera_error, dlt_matrix, Camera, Distortion, Intrinsics};
 use super::reconstruct::triangulate;
 use super::{CameraRecording, ReconstructOptions};
@@ -143,7 +144,7 @@ pub fn linear_dlt(
     }
     let ev = cov.symmetric_eigenvalues();
     let (lo, hi) = (ev.min(), ev.max());
-    if !(lo > 1e-10 * hi) {
+    if !above(lo, 1e-10 * hi) {
         return Err(camera_error(
             camera,
             "the calibration points are coplanar (or collinear); the DLT needs points that \
@@ -154,7 +155,7 @@ pub fn linear_dlt(
     let s3 = 3f64.sqrt() / (world.iter().map(|w| (w - c3).norm()).sum::<f64>() / n as f64);
     let c2 = image.iter().sum::<Vector2<f64>>() / n as f64;
     let mean2 = image.iter().map(|u| (u - c2).norm()).sum::<f64>() / n as f64;
-    if !(mean2 > 0.0) {
+    if !above(mean2, 0.0) {
         return Err(camera_error(
             camera,
             "all calibration points are seen at the same sensor position",
@@ -186,7 +187,7 @@ pub fn linear_dlt(
         .unwrap_or((0, &0.0));
     let mut sorted: Vec<f64> = sv.iter().copied().collect();
     sorted.sort_by(f64::total_cmp);
-    if !(sorted.len() >= 12 && sorted[1] > 1e-10 * sorted[11]) {
+    if sorted.len() < 12 || !above(sorted[1], 1e-10 * sorted[11]) {
         return Err(camera_error(
             camera,
             "the DLT system is rank-deficient (points in a degenerate configuration)",
@@ -215,7 +216,7 @@ pub fn linear_dlt(
     let t2_inv = Matrix3::new(1.0 / s2, 0.0, c2.x, 0.0, 1.0 / s2, c2.y, 0.0, 0.0, 1.0);
     let pm = t2_inv * pn * t3;
     let p34 = pm[(2, 3)];
-    if !(p34.abs() > 1e-12 * pm.norm()) {
+    if !above(p34.abs(), 1e-12 * pm.norm()) {
         return Err(camera_error(
             camera,
             "the lab origin lies in this camera's principal plane, so the DLT (L12 = 1) cannot \

@@ -15,6 +15,7 @@ use nalgebra::{Quaternion, Rotation3, UnitQuaternion, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Map, Value};
 
+use super::above;
 use super::model::{Camera, Distortion, Intrinsics};
 use super::{CalibrationPoints, CameraRecording, CameraTrack, ObservationFrame, ObservedPoint};
 use crate::io::schema;
@@ -292,7 +293,7 @@ fn entry_camera(path: &Path, e: &CameraEntry) -> Result<Camera> {
     let from_pose = match (&e.intrinsics, &e.pose) {
         (Some(k), Some(p)) => {
             let q = Quaternion::new(p.rotation[3], p.rotation[0], p.rotation[1], p.rotation[2]);
-            if !((q.norm() - 1.0).abs() < 1e-6) {
+            if !above(1e-6, (q.norm() - 1.0).abs()) {
                 return Err(bad_file(
                     path,
                     format!(

@@ -36,6 +36,11 @@ pub use reconstruct::{
     Reconstruction, Triangulated,
 };
 
+/// `a > b`, false when either is NaN (so a NaN fails every check written `!above(…)`).
+pub(crate) fn above(a: f64, b: f64) -> bool {
+    a > b
+}
+
 /// What a recording carries from its cameras: raw observations and, from `bodyload.camera`
 /// metadata records, the calibrated cameras and the sensors' extents.
 #[derive(Debug, Clone, Default, PartialEq)]

@@ -15,6 +15,7 @@
 use nalgebra::{Matrix3, Matrix3x4, Rotation3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
+use super::above;
 use crate::{Error, Result};
 
 /// Brown–Conrady lens distortion on normalised camera coordinates (dimensionless).
@@ -137,7 +138,7 @@ impl Camera {
         let m = p.fixed_view::<3, 3>(0, 0).into_owned();
         let det = m.determinant();
         let scale = m.norm().powi(3);
-        if !(det.abs() > 1e-12 * scale) {
+        if !above(det.abs(), 1e-12 * scale) {
             return Err(camera_error(
                 id,
                 "the DLT's 3×3 block is singular (its determinant is ~0): these parameters are \
@@ -181,7 +182,7 @@ impl Camera {
         sensor_range: Option<[f64; 2]>,
     ) -> Result<Camera> {
         let k = intrinsics.matrix();
-        if !(intrinsics.fx.abs() > 0.0 && intrinsics.fy.abs() > 0.0) {
+        if !above(intrinsics.fx.abs(), 0.0) || !above(intrinsics.fy.abs(), 0.0) {
             return Err(camera_error(id, "a focal length is zero"));
         }
         let mut rt = Matrix3x4::zeros();
@@ -189,7 +190,7 @@ impl Camera {
         rt.set_column(3, &translation);
         let p = k * rt;
         let p34 = p[(2, 3)];
-        if !(p34.abs() > 1e-9 * p.norm()) {
+        if !above(p34.abs(), 1e-9 * p.norm()) {
             return Err(camera_error(
                 id,
                 "the lab origin lies in the camera's principal plane, so the DLT (L12 = 1) \
@@ -225,7 +226,7 @@ impl Camera {
             return Err(camera_error(&c.id, "a camera parameter is not finite"));
         }
         if let Some(r) = c.sensor_range {
-            if !(r[0].is_finite() && r[1].is_finite() && r[0] > 0.0 && r[1] > 0.0) {
+            if !(r[0].is_finite() && r[1].is_finite() && above(r[0], 0.0) && above(r[1], 0.0)) {
                 return Err(camera_error(
                     &c.id,
                     "sensor_range must be two positive numbers (the extent of u and v)",

@@ -20,12 +20,16 @@ use nalgebra::{Matrix3, Vector2, Vector3};
 use rayon::prelude::*;
 use serde::Serialize;
 
+use super::above;
 use super::model::{camera_error, Camera};
 use super::{CameraRecording, CameraTrack};
 use crate::channels::{self, JsonObject};
 use crate::io::{schema, OutputWriter};
 use crate::recording::{MarkerTrack, Recording};
 use crate::{Result, Warning};
+
+/// A time-sorted `(t, uv)` series of one marker in one camera.
+type Series = Vec<(f64, Vector2<f64>)>;
 
 /// Options of the reconstruction.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -85,7 +89,7 @@ pub fn triangulate_linear(cams: &[&Camera], uv: &[Vector2<f64>]) -> Option<Vecto
             ),
         ] {
             let s = row.norm();
-            if !(s > 0.0) {
+            if !above(s, 0.0) {
                 return None;
             }
             let (row, rhs) = (row / s, rhs / s);
@@ -94,7 +98,7 @@ pub fn triangulate_linear(cams: &[&Camera], uv: &[Vector2<f64>]) -> Option<Vecto
         }
     }
     let ev = ata.symmetric_eigenvalues();
-    if !(ev.min() > 1e-10 * ev.max()) {
+    if !above(ev.min(), 1e-10 * ev.max()) {
         return None;
     }
     ata.cholesky().map(|c| c.solve(&atb))
@@ -286,7 +290,7 @@ pub fn reconstruct(
         }
     }
     // series[camera][marker]
-    let series: Vec<Vec<Vec<(f64, Vector2<f64>)>>> = tracks
+    let series: Vec<Vec<Series>> = tracks
         .iter()
         .map(|t| {
             names
@@ -310,8 +314,8 @@ pub fn reconstruct(
             for m in 0..nm {
                 used.clear();
                 uv.clear();
-                for (c, cam) in cams.iter().enumerate() {
-                    if let Some(o) = sample_at(&series[c][m], t, spans[c]) {
+                for ((cam, s), span) in cams.iter().zip(&series).zip(&spans) {
+                    if let Some(o) = sample_at(&s[m], t, *span) {
                         used.push(cam);
                         uv.push(o);
                     }

@@ -186,6 +186,7 @@ pub fn observe(
         .collect();
     let simultaneous = !opts.multiplexed;
     let mut shared: Vec<Vector3<f64>> = Vec::new();
+    let nan = Vector3::repeat(f64::NAN);
     for &t in times {
         if simultaneous {
             shared = positions_at(t)?;
@@ -200,14 +201,19 @@ pub fn observe(
                 time: tc,
                 points: Vec::with_capacity(names.len()),
             };
-            for k in 0..names.len() {
+            for (k, shared_p) in shared
+                .iter()
+                .chain(std::iter::repeat(&nan))
+                .take(names.len())
+                .enumerate()
+            {
                 let dt = if simultaneous {
                     0.0
                 } else {
                     k as f64 * period / (n * names.len()) as f64
                 };
                 let p = if simultaneous {
-                    shared[k]
+                    *shared_p
                 } else {
                     positions_at(tc + dt)?[k]
                 };
@@ -379,4 +385,55 @@ pub fn calibration_recording(
         cameras: Some(obs),
         ..Recording::default()
     })
+}
+
+/// Where `bodyload synth --motion calibration` writes the calibration points: beside the
+/// recording, `<stem>.points.toml`.
+pub fn points_path(output: &std::path::Path) -> std::path::PathBuf {
+    let stem = output
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "calibration".into());
+    output.with_file_name(format!("{stem}.points.toml"))
+}
+
+/// `bodyload synth --cameras N`: `walking` writes the walk as camera observations (with the
+/// true cameras as `bodyload.camera` records); `calibration` writes a calibration-frame
+/// recording of the same cameras (sensor-only records, 10 frames) and its known points
+/// ([`points_path`]). The cameras are those of the default walk of `duration` s, so a
+/// calibration and a walk made with the same options share them.
+pub fn synth_cameras_to_file(
+    output: &std::path::Path,
+    motion: &str,
+    duration: f64,
+    rate: f64,
+    opts: &CameraSynthOptions,
+) -> Result<()> {
+    let walk = WalkOptions {
+        duration,
+        rate,
+        ..WalkOptions::default()
+    };
+    let model = crate::pipeline::load_model(None, &walk.subject, "whole-body")?;
+    let rec = match motion {
+        "walking" => walking_camera_recordings(&model, &walk, opts)?.cameras,
+        "calibration" => {
+            let (c, h) = volume_of(&walking_markers(&model, &walk)?);
+            let cams = virtual_cameras(opts.cameras, c, h, opts.sensor_range)?;
+            let points = calibration_frame(c, h);
+            crate::cameras::file::write_points_file(&points_path(output), &points)?;
+            calibration_recording(&cams, &points, 10, rate, opts)?
+        }
+        other => {
+            return Err(Error::BadOption(format!(
+                "--cameras applies to --motion walking or calibration, not {other:?}"
+            )))
+        }
+    };
+    let extra: Vec<(String, std::collections::BTreeMap<String, String>)> = rec
+        .metadata
+        .iter()
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
+    crate::io::write_recording(output, &rec, &extra)
 }

@@ -87,6 +87,7 @@ pub fn sample_recording() -> Recording {
             rotations: vec![q; 2 * n],
         }),
         metadata: BTreeMap::new(),
+        cameras: None,
         warnings: Vec::new(),
     }
 }
