@@ -276,9 +276,7 @@ fn multiplexed_sampling_is_interpolated() {
     let rate = 100.0;
     let times: Vec<f64> = (0..200).map(|i| i as f64 / rate).collect();
     let at = |t: f64| -> Vec<Vector3<f64>> {
-        (0..names.len())
-            .map(|k| analytic_marker(k, t).0 + Vector3::new(0.0, 0.0, 0.0))
-            .collect()
+        (0..names.len()).map(|k| analytic_marker(k, t).0).collect()
     };
     let opts = CameraSynthOptions {
         multiplexed: true,
@@ -295,9 +293,9 @@ fn multiplexed_sampling_is_interpolated() {
     let mut seen = 0;
     for (f, &t) in r.markers.times.iter().enumerate() {
         let truth_t = at(t);
-        for k in 0..names.len() {
+        for (k, tk) in truth_t.iter().enumerate() {
             if let Some(p) = r.markers.get(f, k) {
-                worst = worst.max((p - truth_t[k]).norm());
+                worst = worst.max((p - tk).norm());
                 seen += 1;
             }
         }
@@ -311,9 +309,8 @@ fn multiplexed_sampling_is_interpolated() {
     // The naive alternative: the same samples taken as simultaneous.
     let mut naive = obs.clone();
     for t in &mut naive.tracks {
-        let t0 = t.frames[0].time;
         for (i, f) in t.frames.iter_mut().enumerate() {
-            f.time = t0 - t0 + i as f64 / rate;
+            f.time = i as f64 / rate;
             for p in &mut f.points {
                 p.dt = 0.0;
             }
@@ -323,9 +320,9 @@ fn multiplexed_sampling_is_interpolated() {
     let mut worst_naive: f64 = 0.0;
     for (f, &t) in rn.markers.times.iter().enumerate() {
         let truth_t = at(t);
-        for k in 0..names.len() {
+        for (k, tk) in truth_t.iter().enumerate() {
             if let Some(p) = rn.markers.get(f, k) {
-                worst_naive = worst_naive.max((p - truth_t[k]).norm());
+                worst_naive = worst_naive.max((p - tk).norm());
             }
         }
     }
