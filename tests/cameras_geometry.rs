@@ -329,3 +329,55 @@ fn multiplexed_sampling_is_interpolated() {
     println!("multiplexed taken as simultaneous: worst {worst_naive:.2e} m");
     assert!(worst_naive > 5.0 * worst, "{worst_naive} vs {worst}");
 }
+
+/// Brown distortion (k1 = −0.05, k2 = 0.01, p1 = 5e-4, p2 = −3e-4), noise-free: the linear
+/// DLT cannot model it (its RMS is far above 1e-6 of the range), the refinement with
+/// distortion brings the RMS below 1e-6 of the range and recovers the coefficients (to 1e-4
+/// absolute), and reconstruction through the distorted cameras recovers points to 1e-6 m
+/// (undistortion before the linear step, distorted projection in the refinement).
+#[test]
+fn distortion_is_calibrated_and_removed() {
+    let d = cameras::Distortion {
+        k1: -0.05,
+        k2: 0.01,
+        k3: 0.0,
+        p1: 5e-4,
+        p2: -3e-4,
+    };
+    let truth: Vec<Camera> = truth_cameras(3)
+        .into_iter()
+        .map(|c| {
+            Camera::from_pinhole(
+                c.id(),
+                c.intrinsics(),
+                c.rotation(),
+                c.translation(),
+                d,
+                c.sensor_range(),
+            )
+            .unwrap()
+        })
+        .collect();
+    let (c, h) = volume();
+    let points = calibration_frame(c, h);
+    let rec = calibration_recording(&truth, &points, 1, 100.0, &synth(3, 0.0, 1)).unwrap();
+    let opts = CalibrationOptions {
+        distortion: true,
+        ..Default::default()
+    };
+    let (cams, report) = calibrate(rec.cameras.as_ref().unwrap(), &points, &opts).unwrap();
+    println!("{report}");
+    for (r, cam) in report.cameras.iter().zip(&cams) {
+        assert!(r.rms_linear > 1e-3 * RANGE * 1e-2, "{r:?}");
+        assert!(r.rms_fraction.unwrap() < 1e-6, "{r:?}");
+        let got = cam.distortion().as_array();
+        for (g, w) in got.iter().zip(d.as_array()) {
+            assert!((g - w).abs() < 1e-4, "{got:?}");
+        }
+    }
+    let pts = random_points(200, 4);
+    let e = reconstruction_errors(&truth, &cams, &pts, 0.0, 1);
+    let max = e.iter().fold(0.0f64, |m, x| m.max(*x));
+    println!("distorted cameras: max 3-D error {max:.2e} m");
+    assert!(max < 1e-6, "{max}");
+}
