@@ -92,6 +92,10 @@ pub enum Error {
     /// The run was interrupted (SIGINT/SIGTERM) before its output was complete.
     #[error("interrupted; no output was written under the output name")]
     Interrupted,
+    /// A camera that cannot be used: no or degenerate calibration, too few or coplanar
+    /// calibration points (issue 9).
+    #[error("camera {camera:?}: {what}")]
+    Camera { camera: String, what: String },
 }
 
 impl Error {
