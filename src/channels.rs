@@ -52,6 +52,13 @@ pub const JOINT_MUSCLE_TORQUE: &str = "/joint/muscle_torque";
 /// Quality of the dynamics: the wrench left at the root (residual).
 pub const QUALITY_DYNAMICS: &str = "/quality/dynamics";
 
+/// The 3-D scene (`foxglove.SceneUpdate`, protobuf): stick figure, markers, ground reactions,
+/// muscles drawn thicker with tension (Fig. 6).
+pub const SCENE: &str = "/scene";
+/// Segment frames (`foxglove.FrameTransforms`, protobuf), parent = proximal segment or
+/// `world`.
+pub const SCENE_TRANSFORMS: &str = "/scene/transforms";
+
 /// Builds one JSON object as text, in insertion order.
 #[derive(Debug, Default, Clone)]
 pub struct JsonObject {

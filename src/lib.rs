@@ -43,6 +43,8 @@ pub mod muscle;
 pub mod pipeline;
 pub mod recording;
 pub mod recruitment;
+pub mod report;
+pub mod scene;
 pub mod synth;
 pub mod tension;
 

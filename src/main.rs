@@ -57,6 +57,22 @@ bodyload diff a.mcap b.mcap --topics /joint/torque --json\n  \
 bodyload diff a.mcap b.mcap --out delta.mcap   # difference channels (b − a) for Foxglove"
     )]
     Diff(DiffArgs),
+    /// Plot an output: joint torques (over time and gait cycle), muscle tensions (Fig. 4),
+    /// energy, quality — one self-contained HTML file, or SVG files.
+    #[command(
+        after_help = "Examples:\n  bodyload report out.mcap -o report.html\n  \
+bodyload report out.mcap -o plots/walk.svg --format svg   # plots/walk-<plot>.svg"
+    )]
+    Report {
+        /// A bodyload output (MCAP).
+        file: PathBuf,
+        /// The report file (with --format svg: the stem of one SVG per plot).
+        #[arg(short, long)]
+        output: PathBuf,
+        /// html (one file, plots inline) or svg (one file per plot).
+        #[arg(long, default_value = "html", value_parser = ["html", "svg", "png"])]
+        format: String,
+    },
     /// Summarise an MCAP file: channels, schemas, counts, rates, gaps, metadata.
     Inspect {
         /// The MCAP file.
@@ -147,6 +163,10 @@ struct ProcessArgs {
     /// inverse-dynamics-only run. Off by default while the stage's known issues are open.
     #[arg(long, value_name = "on|off", default_value = "off", value_parser = ["on", "off"])]
     recruitment: String,
+    /// The Foxglove 3-D scene (/scene: stick figure, markers, ground reactions, muscles drawn
+    /// thicker with tension; /scene/transforms: segment frames). `off` makes smaller outputs.
+    #[arg(long, value_name = "on|off", default_value = "on", value_parser = ["on", "off"])]
+    scene: String,
     /// Also write every muscle's musculotendon length and lever arms per frame
     /// (/muscle/length, /muscle/lever_arm).
     #[arg(long)]
@@ -307,6 +327,19 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
         Command::Import(args) => import(args),
         Command::Diff(args) => diff(args),
         Command::Model(cmd) => model(cmd),
+        Command::Report {
+            file,
+            output,
+            format,
+        } => {
+            let format: bodyload::report::Format = format.parse()?;
+            let files = bodyload::report::write_report(&file, &output, format)
+                .with_context(|| format!("cannot report on {}", file.display()))?;
+            for f in files {
+                eprintln!("wrote {}", f.display());
+            }
+            Ok(0)
+        }
     }
 }
 
@@ -335,6 +368,7 @@ fn process(a: ProcessArgs) -> anyhow::Result<u8> {
         geometry: a.geometry,
         recruitment: a.recruitment == "on",
         tension: Default::default(),
+        scene: a.scene == "on",
     };
     let command_line: Vec<String> = std::env::args().collect();
     if let Some(out_dir) = &a.out_dir {

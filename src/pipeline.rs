@@ -64,6 +64,8 @@ pub struct ProcessOptions {
     pub recruitment: bool,
     /// Options of the muscle stage.
     pub tension: crate::tension::TensionOptions,
+    /// Write the Foxglove 3-D scene (`/scene`, `/scene/transforms`).
+    pub scene: bool,
 }
 
 impl Default for ProcessOptions {
@@ -80,6 +82,7 @@ impl Default for ProcessOptions {
             geometry: false,
             recruitment: false,
             tension: crate::tension::TensionOptions::default(),
+            scene: true,
         }
     }
 }
@@ -626,6 +629,10 @@ fn fold_dynamics(
         None => None,
     };
 
+    let mut scene = match opts.scene {
+        true => Some(crate::scene::SceneWriter::new(writer, model)?),
+        false => None,
+    };
     let mut frame = DynamicsFrame::new(model)?;
     let mut motion = vec![
         SegmentMotion::at_rest(nalgebra::Matrix3::identity(), Vector3::zeros());
@@ -862,7 +869,27 @@ fn fold_dynamics(
             }
             writer.write(ch_lever, time, json.finish().as_bytes())?;
         }
+        // The Foxglove scene (Fig. 6) of this frame, from the same poses, loads and tensions.
+        if let Some(sc) = scene.as_mut() {
+            let measured = cond.markers.as_ref().map(|m| crate::scene::Markers {
+                names: &m.names,
+                positions: &m.position[k * m.names.len()..(k + 1) * m.names.len()],
+            });
+            let frame = crate::scene::SceneFrame {
+                time_ns: time,
+                poses: &[],
+                measured,
+                fitted: None,
+                loads: &loads,
+                muscle_points: None,
+                tensions: tension.as_ref().map(|st| st.frame().tension.as_slice()),
+            };
+            sc.write_frame(writer, &motion, frame)?;
+        }
         progress.advance(1);
+    }
+    if let Some(sc) = &scene {
+        sc.count(&mut summary.channels);
     }
     let n = cond.times.len() as u64;
     for topic in [

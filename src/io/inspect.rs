@@ -47,6 +47,155 @@ pub struct MetadataRecord {
     pub map: BTreeMap<String, String>,
 }
 
+/// What made a bodyload output (its `bodyload.provenance` record).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct ProvenanceView {
+    pub bodyload_version: Option<String>,
+    pub model_variant: Option<String>,
+    /// SHA-256 of the model data as built for the subject, hex.
+    pub model_hash: Option<String>,
+    pub input_file: Option<String>,
+    /// Every option's effective value, name → value as text.
+    pub options: BTreeMap<String, String>,
+}
+
+impl ProvenanceView {
+    fn from_map(map: &BTreeMap<String, String>) -> Self {
+        ProvenanceView {
+            bodyload_version: map.get("bodyload_version").cloned(),
+            model_variant: map.get("model_variant").cloned(),
+            model_hash: map.get("model_hash").cloned(),
+            input_file: map.get("input_file").cloned(),
+            // A malformed options text shows as one entry rather than failing the inspection.
+            options: map
+                .get("options")
+                .map(|o| {
+                    serde_json::from_str(o)
+                        .unwrap_or_else(|_| BTreeMap::from([("(unparsed)".into(), o.clone())]))
+                })
+                .unwrap_or_default(),
+        }
+    }
+}
+
+/// Min, max and mean of one numeric field of a channel, over the messages that carry it (in
+/// the field's SI unit; nulls and missing values left out).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FieldStats {
+    /// Plot path below the topic, e.g. `knee_r.flexion`.
+    pub field: String,
+    pub count: u64,
+    pub min: f64,
+    pub max: f64,
+    pub mean: f64,
+}
+
+/// The numeric fields of one derived JSON channel.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DerivedSummary {
+    pub topic: String,
+    /// Messages that did not parse as JSON (not counted in the fields).
+    pub unparsed: u64,
+    /// In order of first appearance.
+    pub fields: Vec<FieldStats>,
+}
+
+/// Fold every numeric leaf of `v` into `stats`, keyed by its dotted path.
+fn accumulate(
+    prefix: &mut String,
+    v: &serde_json::Value,
+    index: &mut std::collections::HashMap<String, usize>,
+    stats: &mut Vec<(FieldStats, f64)>,
+) {
+    use serde_json::Value;
+    match v {
+        Value::Object(map) => {
+            for (k, v) in map {
+                let len = prefix.len();
+                if !prefix.is_empty() {
+                    prefix.push('.');
+                }
+                prefix.push_str(k);
+                accumulate(prefix, v, index, stats);
+                prefix.truncate(len);
+            }
+        }
+        Value::Array(items) => {
+            for (i, v) in items.iter().enumerate() {
+                let len = prefix.len();
+                prefix.push_str(&format!("[{i}]"));
+                accumulate(prefix, v, index, stats);
+                prefix.truncate(len);
+            }
+        }
+        Value::Number(n) => {
+            let Some(x) = n.as_f64().filter(|x| x.is_finite()) else {
+                return;
+            };
+            let k = *index.entry(prefix.clone()).or_insert_with(|| {
+                stats.push((
+                    FieldStats {
+                        field: prefix.clone(),
+                        count: 0,
+                        min: f64::INFINITY,
+                        max: f64::NEG_INFINITY,
+                        mean: 0.0,
+                    },
+                    0.0,
+                ));
+                stats.len() - 1
+            });
+            let (s, sum) = &mut stats[k];
+            s.count += 1;
+            s.min = s.min.min(x);
+            s.max = s.max.max(x);
+            *sum += x;
+        }
+        _ => {}
+    }
+}
+
+/// Per-field statistics of the derived JSON channels (every JSON channel but bodyload's input
+/// schemas: markers, plate samples, poses).
+fn derived_summaries(sc: &scan::Scan) -> Vec<DerivedSummary> {
+    use super::schema;
+    let inputs = [
+        schema::MARKER_FRAME,
+        schema::FORCE_PLATE_SAMPLE,
+        schema::FRAME_TRANSFORMS,
+    ];
+    let mut out = Vec::new();
+    for (id, ch) in &sc.channels {
+        let schema_name = sc.schema_of(ch).map(|s| s.name.as_str()).unwrap_or("");
+        if ch.message_encoding != "json" || inputs.contains(&schema_name) {
+            continue;
+        }
+        let mut index = std::collections::HashMap::new();
+        let mut stats = Vec::new();
+        let mut unparsed = 0;
+        let mut prefix = String::new();
+        for m in sc.messages.iter().filter(|m| m.channel_id == *id) {
+            match serde_json::from_slice::<serde_json::Value>(&m.data) {
+                Ok(v) => accumulate(&mut prefix, &v, &mut index, &mut stats),
+                Err(_) => unparsed += 1,
+            }
+        }
+        out.push(DerivedSummary {
+            topic: ch.topic.clone(),
+            unparsed,
+            fields: stats
+                .into_iter()
+                .map(|(mut s, sum)| {
+                    s.mean = sum / s.count as f64;
+                    s
+                })
+                .collect(),
+        });
+    }
+    out.sort_by(|a, b| a.topic.cmp(&b.topic));
+    out
+}
+
 /// What an MCAP file holds: the report of `bodyload inspect` (Display: a table; Serialize: the
 /// `--json` form).
 #[derive(Debug, Clone, Serialize)]
@@ -74,6 +223,10 @@ pub struct Inspection {
     pub attachment_count: usize,
     pub channels: Vec<ChannelSummary>,
     pub metadata: Vec<MetadataRecord>,
+    /// The provenance of a bodyload output (`None` for other files).
+    pub provenance: Option<ProvenanceView>,
+    /// Min, max, mean of every numeric field of the derived channels.
+    pub derived: Vec<DerivedSummary>,
     /// Truncation, CRC failures, undefined channels…
     pub warnings: Vec<Warning>,
 }
@@ -159,9 +312,18 @@ pub fn inspect(path: &Path) -> Result<Inspection> {
                 map: map.clone(),
             })
             .collect(),
+        provenance: sc
+            .metadata
+            .iter()
+            .find(|(name, _)| name == super::schema::PROVENANCE)
+            .map(|(_, map)| ProvenanceView::from_map(map)),
+        derived: derived_summaries(&sc),
         warnings: sc.warnings.clone(),
     })
 }
+
+/// Fields shown per channel in the text form.
+const SHOWN: usize = 3;
 
 fn opt(v: Option<f64>, prec: usize) -> String {
     v.map(|x| format!("{x:.prec$}"))
@@ -302,6 +464,54 @@ impl fmt::Display for Inspection {
                 }
             }
         }
+        if let Some(p) = &self.provenance {
+            let o = |v: &Option<String>| v.clone().unwrap_or_else(|| "-".into());
+            writeln!(f)?;
+            writeln!(
+                f,
+                "provenance:  bodyload {}, variant {}, model hash {}, input {}",
+                o(&p.bodyload_version),
+                o(&p.model_variant),
+                o(&p.model_hash),
+                o(&p.input_file)
+            )?;
+            let opts: Vec<String> = p.options.iter().map(|(k, v)| format!("{k}={v}")).collect();
+            writeln!(f, "options:     {}", opts.join(" "))?;
+        }
+        if !self.derived.is_empty() {
+            writeln!(f)?;
+            writeln!(
+                f,
+                "derived values (the {SHOWN} fields of largest magnitude per channel; --json lists all):"
+            )?;
+            for d in &self.derived {
+                let mut fields: Vec<&FieldStats> = d.fields.iter().collect();
+                fields.sort_by(|a, b| {
+                    b.min
+                        .abs()
+                        .max(b.max.abs())
+                        .total_cmp(&a.min.abs().max(a.max.abs()))
+                });
+                writeln!(
+                    f,
+                    "  {} ({} numeric fields{})",
+                    d.topic,
+                    d.fields.len(),
+                    if d.unparsed > 0 {
+                        format!(", {} messages not JSON", d.unparsed)
+                    } else {
+                        String::new()
+                    }
+                )?;
+                for s in fields.iter().take(SHOWN) {
+                    writeln!(
+                        f,
+                        "    {:<40} min {:>11.4e}  max {:>11.4e}  mean {:>11.4e}",
+                        s.field, s.min, s.max, s.mean
+                    )?;
+                }
+            }
+        }
         if !self.warnings.is_empty() {
             writeln!(f)?;
             writeln!(f, "warnings:")?;
@@ -311,4 +521,157 @@ impl fmt::Display for Inspection {
         }
         Ok(())
     }
+}
+
+/// One JSON channel of a file as time series, for plots and reports.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ChannelSeries {
+    pub topic: String,
+    pub schema_name: String,
+    /// Log times, s since the file's first message, in time order.
+    pub times_s: Vec<f64>,
+    /// Numeric leaves by dotted path below the topic (`knee_r.flexion`), one value per
+    /// message, NaN where a message lacks it or holds null; in order of first appearance.
+    pub numbers: Vec<(String, Vec<f64>)>,
+    /// Bool and string leaves, as text (`true`, `foot_r`), `None` where absent.
+    pub texts: Vec<(String, Vec<Option<String>>)>,
+}
+
+impl ChannelSeries {
+    /// The numeric series of `field`, if the channel has it.
+    pub fn number(&self, field: &str) -> Option<&[f64]> {
+        self.numbers
+            .iter()
+            .find(|(f, _)| f == field)
+            .map(|(_, v)| v.as_slice())
+    }
+
+    /// The text series of `field`, if the channel has it.
+    pub fn text(&self, field: &str) -> Option<&[Option<String>]> {
+        self.texts
+            .iter()
+            .find(|(f, _)| f == field)
+            .map(|(_, v)| v.as_slice())
+    }
+}
+
+/// A file's JSON channels as time series, with its provenance.
+#[derive(Debug, Clone, Default)]
+pub struct OutputSeries {
+    /// By topic.
+    pub channels: BTreeMap<String, ChannelSeries>,
+    pub provenance: Option<ProvenanceView>,
+    /// Damage found while reading (the series stop at the last readable message).
+    pub warnings: Vec<Warning>,
+}
+
+fn leaves(
+    prefix: &mut String,
+    v: &serde_json::Value,
+    out: &mut Vec<(String, Option<f64>, Option<String>)>,
+) {
+    use serde_json::Value;
+    match v {
+        Value::Object(map) => {
+            for (k, v) in map {
+                let len = prefix.len();
+                if !prefix.is_empty() {
+                    prefix.push('.');
+                }
+                prefix.push_str(k);
+                leaves(prefix, v, out);
+                prefix.truncate(len);
+            }
+        }
+        Value::Array(items) => {
+            for (i, v) in items.iter().enumerate() {
+                let len = prefix.len();
+                prefix.push_str(&format!("[{i}]"));
+                leaves(prefix, v, out);
+                prefix.truncate(len);
+            }
+        }
+        Value::Number(n) => out.push((prefix.clone(), n.as_f64(), None)),
+        Value::Null => out.push((prefix.clone(), Some(f64::NAN), None)),
+        Value::Bool(b) => out.push((prefix.clone(), None, Some(b.to_string()))),
+        Value::String(s) => out.push((prefix.clone(), None, Some(s.clone()))),
+    }
+}
+
+/// Read the JSON channels of `path` whose topic `wanted` accepts into time series, with the
+/// crate's tolerant reader (a truncated file gives shorter series and a warning). A message
+/// that is not valid JSON is an error naming topic and time.
+pub fn read_series(path: &Path, wanted: &dyn Fn(&str) -> bool) -> Result<OutputSeries> {
+    let sc = scan::scan(path, CrcPolicy::Warn)?;
+    let first = sc.messages.iter().map(|m| m.log_time).min().unwrap_or(0);
+    let mut out = OutputSeries {
+        provenance: sc
+            .metadata
+            .iter()
+            .find(|(name, _)| name == super::schema::PROVENANCE)
+            .map(|(_, map)| ProvenanceView::from_map(map)),
+        warnings: sc.warnings.clone(),
+        ..Default::default()
+    };
+    let mut msgs: Vec<&scan::RawMessage> = sc.messages.iter().collect();
+    msgs.sort_by_key(|m| m.log_time);
+    let mut scratch = Vec::new();
+    let mut prefix = String::new();
+    for (id, ch) in &sc.channels {
+        if ch.message_encoding != "json" || !wanted(&ch.topic) {
+            continue;
+        }
+        let mut s = ChannelSeries {
+            topic: ch.topic.clone(),
+            schema_name: sc.schema_of(ch).map(|s| s.name.clone()).unwrap_or_default(),
+            ..Default::default()
+        };
+        let mut num_index: std::collections::HashMap<String, usize> = Default::default();
+        let mut text_index: std::collections::HashMap<String, usize> = Default::default();
+        for m in msgs.iter().filter(|m| m.channel_id == *id) {
+            let t = m.log_time.saturating_sub(first) as f64 * 1e-9;
+            let v: serde_json::Value =
+                serde_json::from_slice(&m.data).map_err(|e| crate::Error::BadValue {
+                    path: path.to_path_buf(),
+                    topic: ch.topic.clone(),
+                    field: "(message)".into(),
+                    time_s: t,
+                    what: format!("not JSON ({e})"),
+                })?;
+            let k = s.times_s.len();
+            s.times_s.push(t);
+            scratch.clear();
+            leaves(&mut prefix, &v, &mut scratch);
+            for (field, num, text) in scratch.drain(..) {
+                match (num, text) {
+                    (Some(x), _) => {
+                        let i = *num_index.entry(field.clone()).or_insert_with(|| {
+                            s.numbers.push((field, vec![f64::NAN; k]));
+                            s.numbers.len() - 1
+                        });
+                        s.numbers[i].1.resize(k, f64::NAN);
+                        s.numbers[i].1.push(x);
+                    }
+                    (None, Some(text)) => {
+                        let i = *text_index.entry(field.clone()).or_insert_with(|| {
+                            s.texts.push((field, vec![None; k]));
+                            s.texts.len() - 1
+                        });
+                        s.texts[i].1.resize(k, None);
+                        s.texts[i].1.push(Some(text));
+                    }
+                    (None, None) => {}
+                }
+            }
+        }
+        let n = s.times_s.len();
+        for (_, v) in &mut s.numbers {
+            v.resize(n, f64::NAN);
+        }
+        for (_, v) in &mut s.texts {
+            v.resize(n, None);
+        }
+        out.channels.insert(ch.topic.clone(), s);
+    }
+    Ok(out)
 }

@@ -20,7 +20,10 @@ mod scan;
 pub mod schema;
 mod write;
 
-pub use inspect::{inspect, ChannelSummary, Inspection, MetadataRecord};
+pub use inspect::{
+    inspect, read_series, ChannelSeries, ChannelSummary, DerivedSummary, FieldStats, Inspection,
+    MetadataRecord, OutputSeries, ProvenanceView,
+};
 pub use provenance::Provenance;
 pub use read::{read_metadata, read_recording, require_channels, ReadOptions};
 pub use write::{write_recording, ChannelId, OutputWriter, CHUNK_SIZE, ZSTD_LEVEL};

@@ -170,6 +170,30 @@ impl OutputWriter {
         Ok(ChannelId((self.ids.len() - 1) as u16))
     }
 
+    /// Add a protobuf channel (schema and message encoding `protobuf`): `schema_name` is the
+    /// fully qualified message name (`foxglove.SceneUpdate`), `descriptor` its serialized
+    /// FileDescriptorSet. Messages are then written with [`write`](Self::write) as raw
+    /// protobuf bytes. Ids are given in order, as for JSON channels, so the writer stays
+    /// deterministic.
+    pub fn add_protobuf_channel(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        descriptor: &[u8],
+    ) -> Result<ChannelId> {
+        let tmp = self.tmp.clone();
+        let w = self.w()?;
+        let sid = w
+            .add_schema(schema_name, "protobuf", descriptor)
+            .map_err(|e| mcap_err(&tmp, e))?;
+        let cid = w
+            .add_channel(sid, topic, "protobuf", &BTreeMap::new())
+            .map_err(|e| mcap_err(&tmp, e))?;
+        self.ids.push(cid);
+        self.sequence.push(0);
+        Ok(ChannelId((self.ids.len() - 1) as u16))
+    }
+
     /// Write one message; `log_time_ns` is the sample time (publish time = log time).
     pub fn write(&mut self, ch: ChannelId, log_time_ns: u64, json: &[u8]) -> Result<()> {
         let k = ch.0 as usize;
