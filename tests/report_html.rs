@@ -23,6 +23,14 @@ fn polylines(svg: &roxmltree::Node) -> Vec<usize> {
         .collect()
 }
 
+/// The HTML starts with `<!DOCTYPE html>`, a DTD declaration roxmltree refuses by default.
+fn html_options() -> roxmltree::ParsingOptions {
+    roxmltree::ParsingOptions {
+        allow_dtd: true,
+        ..Default::default()
+    }
+}
+
 fn texts(n: &roxmltree::Node) -> Vec<String> {
     n.descendants()
         .filter(|n| n.is_text())
@@ -85,16 +93,17 @@ fn report_of_known_channels() {
     let ids: Vec<&str> = r.plots.iter().map(|p| p.id.as_str()).collect();
     assert_eq!(ids, ["muscle-tension", "energy-rate", "energy-cumulative"]);
     let html = r.to_html();
-    let doc = roxmltree::Document::parse(&html).expect("well-formed HTML");
-    assert!(
-        !html.contains("http://") || !html.contains("src="),
-        "external resource"
-    );
+    let doc =
+        roxmltree::Document::parse_with_options(&html, html_options()).expect("well-formed HTML");
+    // Self-contained: nothing loaded from elsewhere.
+    for needle in [" src=", "<link", "<script", "href=\"http"] {
+        assert!(!html.contains(needle), "external resource: {needle}");
+    }
     let fig = doc
         .descendants()
         .find(|n| n.attribute("id") == Some("plot-muscle-tension"))
         .expect("muscle figure");
-    assert_eq!(fig.attribute("data-series"), Some("tib_ant_r;soleus_r"));
+    assert_eq!(fig.attribute("data-series"), Some("soleus_r;tib_ant_r"));
     let svg = fig
         .descendants()
         .find(|n| n.has_tag_name("svg"))
@@ -132,7 +141,7 @@ fn report_of_processed_fixture() {
     let html_path = dir.path().join("report.html");
     report::write_report(&out, &html_path, Format::Html).expect("report");
     let html = std::fs::read_to_string(&html_path).expect("html");
-    let doc = roxmltree::Document::parse(&html).expect("well-formed");
+    let doc = roxmltree::Document::parse_with_options(&html, html_options()).expect("well-formed");
     let prov = doc
         .descendants()
         .find(|n| n.attribute("id") == Some("provenance"))

@@ -41,7 +41,11 @@ def unknown(msg):
     for field, value in msg.ListFields():
         if field.message_type is None:
             continue
-        values = value if field.label == field.LABEL_REPEATED else [value]
+        # protobuf ≥ 6 has `is_repeated`; older versions only `label`.
+        repeated = getattr(field, "is_repeated", None)
+        if repeated is None:
+            repeated = field.label == field.LABEL_REPEATED
+        values = value if repeated else [value]
         if any(unknown(v) for v in values):
             return True
     return False

@@ -220,8 +220,7 @@ pub fn heel_strikes(data: &OutputSeries) -> Vec<HeelStrike> {
         }
     }
     if let Some(s) = data.channels.get(crate::channels::CONDITIONED_PLATES) {
-        for (f, v) in s.numbers.iter().filter(|(f, _)| f.ends_with(".force.z")) {
-            let _ = f;
+        for (_, v) in s.numbers.iter().filter(|(f, _)| f.ends_with(".force.z")) {
             for k in 1..v.len() {
                 if v[k].abs() >= LOAD_THRESHOLD && v[k - 1].abs() < LOAD_THRESHOLD {
                     out.push(HeelStrike {
