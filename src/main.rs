@@ -165,8 +165,9 @@ struct ProcessArgs {
     recruitment: String,
     /// The Foxglove 3-D scene (/scene: stick figure, markers, ground reactions, muscles drawn
     /// thicker with tension; /scene/transforms: segment frames). `off` makes smaller outputs.
-    #[arg(long, value_name = "on|off", default_value = "on", value_parser = ["on", "off"])]
-    scene: String,
+    #[arg(long, value_name = "on|off", default_value = "on", action = clap::ArgAction::Set,
+          value_parser = clap::builder::BoolishValueParser::new())]
+    scene: bool,
     /// Also write every muscle's musculotendon length and lever arms per frame
     /// (/muscle/length, /muscle/lever_arm).
     #[arg(long)]
@@ -368,7 +369,7 @@ fn process(a: ProcessArgs) -> anyhow::Result<u8> {
         geometry: a.geometry,
         recruitment: a.recruitment == "on",
         tension: Default::default(),
-        scene: a.scene == "on",
+        scene: a.scene,
     };
     let command_line: Vec<String> = std::env::args().collect();
     if let Some(out_dir) = &a.out_dir {

@@ -138,6 +138,9 @@ pub fn timestamp(ns: u64) -> Timestamp {
     Timestamp::new(sec, (ns % 1_000_000_000) as u32)
 }
 
+/// A point fixed to a segment: (segment index, position in its frame, m).
+type Anchor = (usize, Vector3<f64>);
+
 /// The model's static drawing information: built once, reused every frame.
 #[derive(Debug, Clone)]
 pub struct Scene {
@@ -146,7 +149,7 @@ pub struct Scene {
     /// Per segment: the point its lines start from (proximal joint centre, or the origin
     /// for the root) and the points they go to (distal joint centres, or the origin for a
     /// terminal segment), each as (segment whose frame it is in, local position).
-    bones: Vec<((usize, Vector3<f64>), Vec<(usize, Vector3<f64>)>)>,
+    bones: Vec<(Anchor, Vec<Anchor>)>,
     muscle_names: Vec<String>,
     /// Per muscle point: segment and local position; `start[m]..start[m+1]` are muscle m's.
     point_segment: Vec<usize>,
@@ -164,7 +167,7 @@ impl Scene {
                 Some(j) => (model.joints[j].parent, model.joints[j].in_parent),
                 None => (i, Vector3::zeros()),
             };
-            let mut to: Vec<(usize, Vector3<f64>)> = model
+            let mut to: Vec<Anchor> = model
                 .joints
                 .iter()
                 .filter(|j| j.parent == i)
@@ -248,7 +251,7 @@ impl Scene {
             id: id.to_string(),
             ..Default::default()
         };
-        let lab = |(s, l): &(usize, Vector3<f64>)| f.poses[*s] * nalgebra::Point3::from(*l);
+        let lab = |(s, l): &Anchor| f.poses[*s] * nalgebra::Point3::from(*l);
         let mut entities = Vec::with_capacity(4 + self.muscle_names.len());
 
         // Stick figure: one line list, a pair of points per segment line.
