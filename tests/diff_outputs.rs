@@ -143,6 +143,9 @@ fn rewrite(src: &Path, dst: &Path, edit: impl Fn(&str, f64, &mut Value)) {
     let mut t0 = None;
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
+        if m.channel.message_encoding != "json" {
+            continue; // the protobuf scene channels are not diffed
+        }
         let t0 = *t0.get_or_insert(m.log_time);
         let topic = m.channel.topic.clone();
         let id = *ids.entry(topic.clone()).or_insert_with(|| {

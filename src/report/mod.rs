@@ -352,8 +352,9 @@ pub fn build(path: &Path) -> Result<Report> {
                         if *side == '?' { 'x' } else { *side }
                     ),
                     &format!(
-                        "Joint torques over the gait cycle ({} cycles from {which})",
-                        cyc.len()
+                        "Joint torques over the gait cycle ({} cycle{} from {which})",
+                        cyc.len(),
+                        if cyc.len() == 1 { "" } else { "s" }
                     ),
                     "gait cycle (%)",
                     "torque (N·m)",
