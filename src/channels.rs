@@ -57,6 +57,13 @@ pub const MARKERS_RECONSTRUCTED: &str = "/markers/reconstructed";
 /// Per reconstructed marker: RMS reprojection residual (sensor units) and cameras used.
 pub const QUALITY_RECONSTRUCTION: &str = "/quality/reconstruction";
 
+/// The 3-D scene (`foxglove.SceneUpdate`, protobuf): stick figure, markers, ground reactions,
+/// muscles drawn thicker with tension (Fig. 6).
+pub const SCENE: &str = "/scene";
+/// Segment frames (`foxglove.FrameTransforms`, protobuf), parent = proximal segment or
+/// `world`.
+pub const SCENE_TRANSFORMS: &str = "/scene/transforms";
+
 /// Builds one JSON object as text, in insertion order.
 #[derive(Debug, Default, Clone)]
 pub struct JsonObject {

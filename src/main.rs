@@ -61,6 +61,22 @@ bodyload diff a.mcap b.mcap --topics /joint/torque --json\n  \
 bodyload diff a.mcap b.mcap --out delta.mcap   # difference channels (b − a) for Foxglove"
     )]
     Diff(DiffArgs),
+    /// Plot an output: joint torques (over time and gait cycle), muscle tensions (Fig. 4),
+    /// energy, quality — one self-contained HTML file, or SVG files.
+    #[command(
+        after_help = "Examples:\n  bodyload report out.mcap -o report.html\n  \
+bodyload report out.mcap -o plots/walk.svg --format svg   # plots/walk-<plot>.svg"
+    )]
+    Report {
+        /// A bodyload output (MCAP).
+        file: PathBuf,
+        /// The report file (with --format svg: the stem of one SVG per plot).
+        #[arg(short, long)]
+        output: PathBuf,
+        /// html (one file, plots inline) or svg (one file per plot).
+        #[arg(long, default_value = "html", value_parser = ["html", "svg", "png"])]
+        format: String,
+    },
     /// Summarise an MCAP file: channels, schemas, counts, rates, gaps, metadata.
     Inspect {
         /// The MCAP file.
@@ -182,6 +198,11 @@ struct ProcessArgs {
     /// inverse-dynamics-only run. Off by default while the stage's known issues are open.
     #[arg(long, value_name = "on|off", default_value = "off", value_parser = ["on", "off"])]
     recruitment: String,
+    /// The Foxglove 3-D scene (/scene: stick figure, markers, ground reactions, muscles drawn
+    /// thicker with tension; /scene/transforms: segment frames). `off` makes smaller outputs.
+    #[arg(long, value_name = "on|off", default_value = "on", action = clap::ArgAction::Set,
+          value_parser = clap::builder::BoolishValueParser::new())]
+    scene: bool,
     /// Also write every muscle's musculotendon length and lever arms per frame
     /// (/muscle/length, /muscle/lever_arm).
     #[arg(long)]
@@ -376,6 +397,19 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
         Command::Diff(args) => diff(args),
         Command::Model(cmd) => model(cmd),
         Command::Cameras(cmd) => cameras(cmd),
+        Command::Report {
+            file,
+            output,
+            format,
+        } => {
+            let format: bodyload::report::Format = format.parse()?;
+            let files = bodyload::report::write_report(&file, &output, format)
+                .with_context(|| format!("cannot report on {}", file.display()))?;
+            for f in files {
+                eprintln!("wrote {}", f.display());
+            }
+            Ok(0)
+        }
     }
 }
 
@@ -435,6 +469,7 @@ fn process(a: Box<ProcessArgs>) -> anyhow::Result<u8> {
         recruitment: a.recruitment == "on",
         tension: Default::default(),
         cameras: a.cameras.clone(),
+        scene: a.scene,
     };
     let command_line: Vec<String> = std::env::args().collect();
     if let Some(out_dir) = &a.out_dir {
