@@ -51,6 +51,11 @@ pub const JOINT_PASSIVE_TORQUE: &str = "/joint/passive_torque";
 pub const JOINT_MUSCLE_TORQUE: &str = "/joint/muscle_torque";
 /// Quality of the dynamics: the wrench left at the root (residual).
 pub const QUALITY_DYNAMICS: &str = "/quality/dynamics";
+/// Quality of the inverse kinematics per marker frame: marker RMS, worst marker, flagged
+/// segments, per-marker error.
+pub const QUALITY_KINEMATICS: &str = "/quality/kinematics";
+/// The model's markers at the conditioned segment poses (the calibrated placement), lab, m.
+pub const FITTED_MARKERS: &str = "/markers/fitted";
 
 /// Builds one JSON object as text, in insertion order.
 #[derive(Debug, Default, Clone)]

@@ -46,9 +46,11 @@ enum Command {
     #[command(
         after_help = "Examples:\n  bodyload process session.mcap -o session.loads.mcap\n  \
 bodyload process session.mcap -o out.mcap --rate 200 --cutoff 8 --variant gait\n  \
-bodyload process session.mcap -o out.mcap --topics markers=/vicon/markers --topics plate=/fp/left"
+bodyload process session.mcap -o out.mcap --topics markers=/vicon/markers --topics plate=/fp/left\n  \
+bodyload process walk.mcap -o out.mcap --variant gait --protocol opensim-walk --static static.mcap --save-subject s01.toml\n  \
+bodyload process walk2.mcap -o out2.mcap --variant gait --subject s01.toml"
     )]
-    Process(ProcessArgs),
+    Process(Box<ProcessArgs>),
     /// Compare the derived channels of two outputs (e.g. two model variants) field by field.
     #[command(
         after_help = "Exit codes (like diff): 0 the same within --tolerance, 1 different, 2 error.\n\n\
@@ -139,6 +141,8 @@ struct ProcessArgs {
     model: Option<PathBuf>,
     #[command(flatten)]
     subject: SubjectArgs,
+    #[command(flatten)]
+    kinematics: KinematicsArgs,
     /// Force-plate load threshold, N: below it a plate carries no load.
     #[arg(long, value_name = "N", default_value_t = 20.0)]
     plate_threshold: f64,
@@ -201,6 +205,67 @@ struct ImportArgs {
     ignore_plate_zero: bool,
     #[command(flatten)]
     subject: SubjectArgs,
+}
+
+/// Marker-based kinematics (`process` on a recording with markers and no segment poses):
+/// protocol → static calibration → global inverse kinematics per frame.
+#[derive(Args)]
+struct KinematicsArgs {
+    /// Where segment motion comes from: auto (recorded poses if present, else markers),
+    /// markers (inverse kinematics even when poses are recorded), poses.
+    #[arg(long, value_name = "auto|markers|poses", default_value = "auto", value_parser = ["auto", "markers", "poses"])]
+    kinematics: String,
+    /// Marker protocol: an embedded one (synth, opensim-walk, plug-in-gait) or a protocol
+    /// file (format: `data/protocols/synth.toml`) [default: the embedded protocol that shares
+    /// most marker names with the recording].
+    #[arg(long, value_name = "NAME|FILE")]
+    protocol: Option<String>,
+    /// Calibrate on this static standing trial (an MCAP with markers, e.g. from
+    /// `bodyload import static.trc`) [default: the trial's own first 0.5 s].
+    #[arg(long = "static", value_name = "FILE")]
+    static_trial: Option<PathBuf>,
+    /// Time range of the static frames, s (of --static, else of the trial itself).
+    #[arg(long, value_name = "T0:T1")]
+    static_time: Option<String>,
+    /// Skip the calibration: the protocol's nominal marker positions on the model built
+    /// from stature and mass.
+    #[arg(long)]
+    no_calibration: bool,
+    /// Use a calibrated subject saved earlier with --save-subject (stature, mass, sex,
+    /// variant, segment scales, marker placements) instead of calibrating.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["static_trial", "no_calibration"])]
+    subject: Option<PathBuf>,
+    /// Save the calibrated subject (TOML) for --subject: calibrate once with
+    /// `process walk.mcap --static static.mcap --save-subject s.toml -o out.mcap`, then
+    /// process the subject's other trials with `--subject s.toml`.
+    #[arg(long, value_name = "FILE")]
+    save_subject: Option<PathBuf>,
+}
+
+impl KinematicsArgs {
+    fn options(&self) -> anyhow::Result<bodyload::kinematics::stage::KinematicsOptions> {
+        let static_time = match &self.static_time {
+            None => None,
+            Some(t) => {
+                let (a, b) = t
+                    .split_once(':')
+                    .ok_or_else(|| anyhow::anyhow!("--static-time {t:?}: expected T0:T1 in s"))?;
+                let (a, b): (f64, f64) = (a.trim().parse()?, b.trim().parse()?);
+                anyhow::ensure!(a.is_finite() && b > a, "--static-time {t:?}: need T0 < T1");
+                Some((a, b))
+            }
+        };
+        Ok(bodyload::kinematics::stage::KinematicsOptions {
+            source: self.kinematics.clone(),
+            protocol: self.protocol.clone(),
+            static_trial: self.static_trial.clone(),
+            static_time,
+            calibrate: !self.no_calibration,
+            subject_file: self.subject.clone(),
+            save_subject: self.save_subject.clone(),
+            ..Default::default()
+        })
+    }
 }
 
 /// The subject, where the recording lacks it or has it wrong (each overrides the
@@ -292,7 +357,7 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> anyhow::Result<u8> {
     match cli.command {
-        Command::Process(args) => process(args),
+        Command::Process(args) => process(*args),
         Command::Inspect { file, json } => {
             let report = bodyload::io::inspect(&file)
                 .with_context(|| format!("cannot inspect {}", file.display()))?;
@@ -335,6 +400,7 @@ fn process(a: ProcessArgs) -> anyhow::Result<u8> {
         geometry: a.geometry,
         recruitment: a.recruitment == "on",
         tension: Default::default(),
+        kinematics: a.kinematics.options()?,
     };
     let command_line: Vec<String> = std::env::args().collect();
     if let Some(out_dir) = &a.out_dir {

@@ -18,6 +18,8 @@ use crate::channels::{self, JsonObject};
 use crate::condition::{self, ConditionOptions, Conditioned, ConditionedPoses};
 use crate::dynamics::{self, DynamicsFrame, ExternalWrench, PlateLoad, SegmentMotion};
 use crate::io::{self, OutputWriter, ReadOptions};
+use crate::kinematics::ik::IkQuality;
+use crate::kinematics::stage::{self as kin_stage, KinematicsOptions};
 use crate::model::{self, Axis, Model};
 use crate::recording::{Recording, Sex, Subject};
 use crate::{Error, Result, Warning};
@@ -64,6 +66,8 @@ pub struct ProcessOptions {
     pub recruitment: bool,
     /// Options of the muscle stage.
     pub tension: crate::tension::TensionOptions,
+    /// Marker-based kinematics: protocol, calibration, inverse kinematics.
+    pub kinematics: KinematicsOptions,
 }
 
 impl Default for ProcessOptions {
@@ -80,6 +84,7 @@ impl Default for ProcessOptions {
             geometry: false,
             recruitment: false,
             tension: crate::tension::TensionOptions::default(),
+            kinematics: KinematicsOptions::default(),
         }
     }
 }
@@ -149,6 +154,8 @@ pub struct Summary {
     /// The muscle stage's run summary: reserves, solver failures, energy (with
     /// `--recruitment on`).
     pub tension: Option<crate::tension::TensionSummary>,
+    /// The marker-based kinematics (when the segment motion came from markers).
+    pub kinematics: Option<KinematicsSummary>,
     /// Everything noticed along the way.
     pub warnings: Vec<Warning>,
 }
@@ -172,6 +179,13 @@ impl std::fmt::Display for Summary {
                 f,
                 "  marker gaps: {} filled, {} left missing",
                 self.gaps_filled, self.gaps_left
+            )?;
+        }
+        if let Some(k) = &self.kinematics {
+            writeln!(
+                f,
+                "  kinematics: protocol {}, calibrated from {}; marker RMS mean {:.2} mm, max {:.2} mm (worst marker {}); {:.2} iterations/frame",
+                k.protocol, k.calibration, k.mean_rms * 1e3, k.max_rms * 1e3, k.worst_marker, k.mean_iterations
             )?;
         }
         if let Some(r) = self.max_residual_force_bw {
@@ -210,12 +224,24 @@ pub fn process(
 
     // 1. Read.
     progress.stage("reading", 0);
-    let rec = io::read_recording(input, &opts.topics)?;
+    let mut rec = io::read_recording(input, &opts.topics)?;
     if rec.poses.is_none() {
         // Without segment poses the job needs at least markers or plates to condition.
         io::require_channels(&rec, rec.plates.is_empty(), false)?;
     }
     let mut warnings = rec.warnings.clone();
+
+    // 1b. Kinematics from markers: protocol → calibrated subject → inverse kinematics per
+    // frame → segment poses, conditioned below like recorded ones.
+    let kin = match kinematics_from_markers(&rec, opts) {
+        true => {
+            progress.stage("inverse kinematics", 0);
+            let (k, poses) = markers_to_poses(input, opts, &rec, &mut warnings)?;
+            rec.poses = Some(poses);
+            Some(k)
+        }
+        false => None,
+    };
 
     // 2. Condition.
     progress.stage("conditioning", 0);
@@ -234,18 +260,28 @@ pub fn process(
         gaps_left: cond.gaps.iter().filter(|g| !g.filled).count(),
         max_residual_force_bw: None,
         tension: None,
+        kinematics: None,
         warnings: Vec::new(),
     };
 
     progress.stage("writing", cond.times.len() as u64);
     write_conditioned(&mut writer, &rec, &cond, &mut summary, progress)?;
+    if let Some(k) = &kin {
+        write_kinematics(&mut writer, &rec, &cond, k, &mut summary)?;
+    }
 
     // 3. The fold over frames: inverse dynamics, when the recording carries segment poses
     // (marker-based kinematics joins here in a later stage).
     let model = match &cond.poses {
         Some(poses) => {
-            let subject = resolve_subject(input, opts, &rec)?;
-            let model = load_model(opts.model_file.as_deref(), &subject, &opts.variant)?;
+            let (subject, model) = match kin {
+                Some(k) => (k.subject, k.model),
+                None => {
+                    let subject = resolve_subject(input, opts, &rec)?;
+                    let model = load_model(opts.model_file.as_deref(), &subject, &opts.variant)?;
+                    (subject, model)
+                }
+            };
             progress.stage("dynamics", cond.times.len() as u64);
             fold_dynamics(
                 &mut writer,
@@ -268,6 +304,251 @@ pub fn process(
     writer.finish()?;
     summary.warnings = warnings;
     Ok(summary)
+}
+
+/// What the marker-based kinematics found, for the terminal and `--json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct KinematicsSummary {
+    /// The protocol used.
+    pub protocol: String,
+    /// How the subject was calibrated.
+    pub calibration: String,
+    /// Mean over frames of the marker RMS, m.
+    pub mean_rms: f64,
+    /// Largest frame marker RMS, m.
+    pub max_rms: f64,
+    /// The marker most often worst.
+    pub worst_marker: String,
+    /// Mean Gauss–Newton iterations per frame.
+    pub mean_iterations: f64,
+    /// Frames with at least one flagged segment.
+    pub frames_flagged: usize,
+}
+
+/// The result of the marker-based kinematics stage, carried into the fold.
+struct KinematicsRun {
+    subject: Subject,
+    model: Model,
+    markers: crate::kinematics::protocol::MarkerSet,
+    quality: IkQuality,
+    summary: KinematicsSummary,
+}
+
+/// Whether the segment motion comes from the markers: `--kinematics markers`, or `auto` with
+/// markers and no recorded poses.
+fn kinematics_from_markers(rec: &Recording, opts: &ProcessOptions) -> bool {
+    match opts.kinematics.source.as_str() {
+        "markers" => rec.markers.is_some(),
+        "poses" => false,
+        _ => rec.poses.is_none() && rec.markers.is_some(),
+    }
+}
+
+/// Stage 1b: subject → protocol → static calibration → inverse kinematics of every marker
+/// frame → a pose track (recorded poses, if any, are replaced).
+fn markers_to_poses(
+    input: &Path,
+    opts: &ProcessOptions,
+    rec: &Recording,
+    warnings: &mut Vec<Warning>,
+) -> Result<(KinematicsRun, crate::recording::PoseTrack)> {
+    let k = &opts.kinematics;
+    let Some(track) = rec.markers.as_ref() else {
+        return Err(Error::BadOption(
+            "--kinematics markers: the recording has no marker channel".into(),
+        ));
+    };
+    // The subject and its calibration: a saved one, or calibrated now.
+    let (subject, cal) = match &k.subject_file {
+        Some(path) => {
+            if opts.stature.is_some() || opts.mass.is_some() || opts.sex.is_some() {
+                return Err(Error::BadOption(
+                    "--subject FILE carries stature, mass and sex; leave out --stature/--mass/--sex".into(),
+                ));
+            }
+            let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+            let origin = path.display().to_string();
+            let saved = kin_stage::CalibratedSubject::parse(&text, &origin)?;
+            let subject = saved.subject;
+            let base = load_model(opts.model_file.as_deref(), &subject, &saved.variant)?;
+            (subject, saved.into_calibrated(&base, &origin)?)
+        }
+        None => {
+            let subject = resolve_subject(input, opts, rec)?;
+            let base = load_model(opts.model_file.as_deref(), &subject, &opts.variant)?;
+            let protocol = kin_stage::resolve_protocol(k.protocol.as_deref(), &track.names)?;
+            let static_rec = match (&k.static_trial, k.calibrate) {
+                (Some(p), true) => Some(io::read_recording(p, &opts.topics)?),
+                _ => None,
+            };
+            let source = match (&static_rec, k.calibrate) {
+                (_, false) => kin_stage::StaticSource::Nominal,
+                (Some(sr), true) => {
+                    let st = sr.markers.as_ref().ok_or_else(|| Error::MissingChannel {
+                        path: PathBuf::from(&sr.source),
+                        role: "static-trial markers".into(),
+                        available: String::new(),
+                        hint: "--static FILE must be a recording with a marker channel".into(),
+                    })?;
+                    let range = k
+                        .static_time
+                        .map_or(st.times[0]..st.times[st.times.len() - 1], |(a, b)| a..b);
+                    kin_stage::StaticSource::Track(st, range, format!("static trial {}", sr.source))
+                }
+                (None, true) => {
+                    let t0 = track.times.first().copied().unwrap_or(0.0);
+                    let range = k.static_time.map_or(t0..t0 + k.first_frames, |(a, b)| a..b);
+                    kin_stage::StaticSource::Track(track, range, "the trial's first frames".into())
+                }
+            };
+            let cal = kin_stage::calibrate_subject(&base, &subject, &protocol, source, &k.ik)?;
+            (subject, cal)
+        }
+    };
+    if let Some(path) = &k.save_subject {
+        std::fs::write(path, cal.saved.to_toml()?).map_err(|e| Error::io(path, e))?;
+    }
+    let (poses, quality) = kin_stage::solve_track(&cal, track, &k.ik, warnings)?;
+    let summary = kinematics_summary(&cal, &quality);
+    Ok((
+        KinematicsRun {
+            subject,
+            model: cal.model,
+            markers: cal.markers,
+            quality,
+            summary,
+        },
+        poses,
+    ))
+}
+
+fn kinematics_summary(cal: &kin_stage::CalibratedModel, q: &IkQuality) -> KinematicsSummary {
+    let rms: Vec<f64> = q
+        .frames
+        .iter()
+        .map(|f| f.rms)
+        .filter(|r| r.is_finite())
+        .collect();
+    let mut worst_count = vec![0usize; q.markers.len()];
+    for f in &q.frames {
+        if let Some(m) = f.worst_marker {
+            worst_count[m] += 1;
+        }
+    }
+    let worst = (0..worst_count.len()).max_by_key(|&m| worst_count[m]);
+    KinematicsSummary {
+        protocol: cal.saved.protocol.clone(),
+        calibration: cal.how.clone(),
+        mean_rms: rms.iter().sum::<f64>() / rms.len().max(1) as f64,
+        max_rms: rms.iter().copied().fold(0.0, f64::max),
+        worst_marker: worst.map_or(String::new(), |m| q.markers[m].clone()),
+        mean_iterations: q.mean_iterations(),
+        frames_flagged: q.frames.iter().filter(|f| f.n_flagged > 0).count(),
+    }
+}
+
+/// The kinematics channels: `/quality/kinematics` per marker frame (stamped at the marker
+/// sample it was solved at) and `/markers/fitted` (the calibrated markers at the conditioned
+/// poses, on the analysis clock).
+fn write_kinematics(
+    writer: &mut OutputWriter,
+    rec: &Recording,
+    cond: &Conditioned,
+    k: &KinematicsRun,
+    summary: &mut Summary,
+) -> Result<()> {
+    let (Some(track), Some(poses)) = (rec.markers.as_ref(), rec.poses.as_ref()) else {
+        return Ok(());
+    };
+    let model = &k.model;
+    let ns = model.segments.len();
+    let ch = writer.add_channel(
+        channels::QUALITY_KINEMATICS,
+        io::schema::KINEMATICS_QUALITY,
+        io::schema::KINEMATICS_QUALITY_SCHEMA,
+    )?;
+    let mut json = JsonObject::new();
+    let mut frame_poses = vec![nalgebra::Isometry3::identity(); ns];
+    let mut flagged = String::new();
+    for (f, r) in k.quality.frames.iter().enumerate() {
+        for (s, p) in frame_poses.iter_mut().enumerate() {
+            let i = f * poses.segments.len() + s;
+            *p = nalgebra::Isometry3::from_parts(poses.origins[i].into(), poses.rotations[i]);
+        }
+        flagged.clear();
+        for s in 0..ns {
+            if k.quality.flagged[f * ns + s] {
+                if !flagged.is_empty() {
+                    flagged.push(',');
+                }
+                flagged.push_str(&model.segments[s].name);
+            }
+        }
+        json.clear();
+        json.open("fit")
+            .num("rms", r.rms)
+            .num("worst", r.worst)
+            .str(
+                "worst_marker",
+                r.worst_marker.map_or("", |m| k.quality.markers[m].as_str()),
+            )
+            .num("markers_present", r.n_present as f64)
+            .num("iterations", r.iterations as f64)
+            .bool("converged", r.converged)
+            .str("flagged_segments", &flagged)
+            .num("n_flagged", r.n_flagged as f64)
+            .close();
+        json.open("marker_error");
+        for (name, e) in k.quality.markers.iter().zip(kin_stage::marker_errors(
+            &k.markers,
+            track,
+            f,
+            &frame_poses,
+        )) {
+            json.num(name, e);
+        }
+        json.close();
+        writer.write(ch, log_time(rec, track.times[f]), json.finish().as_bytes())?;
+    }
+    *summary
+        .channels
+        .entry(channels::QUALITY_KINEMATICS.to_string())
+        .or_default() += k.quality.frames.len() as u64;
+    summary.kinematics = Some(k.summary.clone());
+
+    // Fitted markers on the analysis clock, from the conditioned (filtered) poses.
+    let Some(cp) = cond.poses.as_ref() else {
+        return Ok(());
+    };
+    let map = pose_map(model, cp)?;
+    let np = cp.segments.len();
+    let ch = writer.add_channel(
+        channels::FITTED_MARKERS,
+        io::schema::MARKER_FRAME,
+        io::schema::MARKER_FRAME_SCHEMA,
+    )?;
+    let mut fitted = Vec::new();
+    for (f, &t) in cond.times.iter().enumerate() {
+        for (s, &p) in map.iter().enumerate() {
+            let i = f * np + p;
+            frame_poses[s] = nalgebra::Isometry3::from_parts(cp.origin[i].into(), cp.rotation[i]);
+        }
+        kin_stage::fitted_markers(&k.markers, &frame_poses, &mut fitted);
+        json.clear();
+        for (name, p) in k.markers.names.iter().zip(&fitted) {
+            json.open(name)
+                .num("x", p.x)
+                .num("y", p.y)
+                .num("z", p.z)
+                .close();
+        }
+        writer.write(ch, log_time(rec, t), json.finish().as_bytes())?;
+    }
+    *summary
+        .channels
+        .entry(channels::FITTED_MARKERS.to_string())
+        .or_default() += cond.times.len() as u64;
+    Ok(())
 }
 
 /// The subject: command-line values override the recording's `bodyload.subject` record; a

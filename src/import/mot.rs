@@ -337,8 +337,11 @@ pub fn import_trc_mot(
             force,
             moment,
         });
-        rec.plate_geometry
-            .push(virtual_plate(&set.id, lo, hi, h, 0.05));
+        let mut geometry = virtual_plate(&set.id, lo, hi, h, 0.05);
+        // The external-loads XML names the body each force set acts on; a known OpenSim foot
+        // body fixes the load to bodyload's foot (each set is one foot's reaction already).
+        geometry.segment = set.body.as_deref().and_then(opensim_body_segment);
+        rec.plate_geometry.push(geometry);
         if let Some(b) = &set.body {
             ext.insert(format!("{}.applied_to_body", set.id), b.clone());
         }
@@ -451,6 +454,21 @@ pub fn write_mot(path: &Path, rec: &Recording) -> Result<()> {
         s.push('\n');
     }
     std::fs::write(path, s).map_err(|e| Error::io(path, e))
+}
+
+/// bodyload's segment for an OpenSim gait-model body that carries a ground reaction
+/// (gait2392/Rajagopal names): `calcn_r`/`talus_r` → `foot_r`, `toes_r` → `toes_r`, left alike;
+/// `None` for other bodies (the load then goes to the foot nearest its centre of pressure).
+pub fn opensim_body_segment(body: &str) -> Option<String> {
+    let (stem, side) = body.trim().rsplit_once('_')?;
+    if side != "r" && side != "l" {
+        return None;
+    }
+    match stem {
+        "calcn" | "talus" => Some(format!("foot_{side}")),
+        "toes" => Some(format!("toes_{side}")),
+        _ => None,
+    }
 }
 
 #[cfg(test)]

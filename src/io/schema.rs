@@ -94,6 +94,12 @@ schema!(
     "output/bodyload.MuscleLengths.schema.json"
 );
 schema!(
+    KINEMATICS_QUALITY,
+    KINEMATICS_QUALITY_SCHEMA,
+    "bodyload.KinematicsQuality",
+    "output/bodyload.KinematicsQuality.schema.json"
+);
+schema!(
     MUSCLE_LEVER_ARMS,
     MUSCLE_LEVER_ARMS_SCHEMA,
     "bodyload.MuscleLeverArms",
@@ -211,6 +217,11 @@ pub const ALL: &[(&str, &str, &str)] = &[
         DYNAMICS_QUALITY,
         "output/bodyload.DynamicsQuality.schema.json",
         DYNAMICS_QUALITY_SCHEMA,
+    ),
+    (
+        KINEMATICS_QUALITY,
+        "output/bodyload.KinematicsQuality.schema.json",
+        KINEMATICS_QUALITY_SCHEMA,
     ),
     (
         MUSCLE_LENGTHS,

@@ -36,7 +36,7 @@ use crate::recording::{MarkerTrack, PoseTrack};
 use crate::{Error, Result};
 
 /// Options of the inverse kinematics.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct IkOptions {
     /// Most Gauss–Newton iterations per frame (default 30).
     pub max_iterations: usize,

@@ -20,6 +20,7 @@
 pub mod calibrate;
 pub mod ik;
 pub mod protocol;
+pub mod stage;
 
 use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
