@@ -1,0 +1,125 @@
+//! The OpenSim example walking trial end to end (issue 4, item 7): import the original
+//! subject01_walk1.trc + subject01_walk1_grf.mot (+ its external-loads XML) and the static
+//! trial subject01_static.trc, calibrate on the static trial, process to joint torques, and
+//! compare the sagittal moment peaks (N·m/kg) with Winter's normal-gait data.
+//!
+//! Subject: 72.6 kg = the total mass of the scaled OpenSim model subject01_simbody.osim
+//! (PROVENANCE.md); 1.80 m = the static trial's Top.Head marker (median height 1.8145 m) less
+//! ~1.5 cm for the marker on the scalp; sex male (gait2392's subject). The reference folder
+//! is read from `../shared/reference/`; without it the test says so and returns.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use bodyload::import::{import_any, ImportOptions};
+use bodyload::pipeline::{process, NoProgress, ProcessOptions};
+use bodyload::recording::{Sex, Subject};
+
+const REF: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../shared/reference/opensim-walk"
+);
+const MASS: f64 = 72.6;
+
+fn import(files: &[&str], out: &Path) {
+    let paths: Vec<PathBuf> = files.iter().map(|f| Path::new(REF).join(f)).collect();
+    let mut rec = import_any(&paths, &ImportOptions::default()).expect("imports");
+    rec.subject = Some(Subject {
+        stature: 1.80,
+        mass: MASS,
+        sex: Sex::Male,
+    });
+    let extra: Vec<(String, BTreeMap<String, String>)> = rec
+        .metadata
+        .iter()
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
+    bodyload::io::write_recording(out, &rec, &extra).expect("writes");
+}
+
+/// `topic.path` of every message, in time order (NaN where absent).
+fn series(path: &Path, topic: &str, field: &[&str]) -> Vec<f64> {
+    let bytes = std::fs::read(path).expect("reads");
+    let mut out = Vec::new();
+    for m in mcap::MessageStream::new(&bytes).expect("mcap") {
+        let m = m.expect("message");
+        if m.channel.topic != topic {
+            continue;
+        }
+        let mut v: serde_json::Value = serde_json::from_slice(&m.data).expect("json");
+        for f in field {
+            v = v.get(*f).cloned().unwrap_or(serde_json::Value::Null);
+        }
+        out.push(v.as_f64().unwrap_or(f64::NAN));
+    }
+    out
+}
+
+fn max(v: &[f64]) -> f64 {
+    v.iter()
+        .copied()
+        .filter(|x| x.is_finite())
+        .fold(f64::MIN, f64::max)
+}
+
+/// Sagittal peaks inside bands around Winter's normal-cadence ensemble means
+/// (Winter 1991, `../shared/reference/winter/Winter_normal.csv`: net internal moments per kg,
+/// peak ankle plantarflexor +1.688 N·m/kg at 46 % of the cycle, knee extensor +0.615 at
+/// 14 %, hip extensor +0.600 and hip flexor −0.404). The file gives means only; the bands
+/// allow the inter-subject spread Winter reports for normal cadence (coefficients of
+/// variation of the moment curves of roughly 40–70 % at the knee and hip, ≈ 20–30 % at the
+/// ankle): ankle plantarflexion 1.2–2.1, knee extension 0.2–1.2, hip extension 0.3–1.5,
+/// hip flexion 0.2–1.2 N·m/kg. The right side has a complete stance in the 2.5 s trial.
+/// Marker fit: the mean RMS over frames below 25 mm (printed; the gait variant's rigid HAT
+/// carries the sternum, acromia and head markers).
+#[test]
+fn opensim_walk_moments_are_physiological() {
+    if !Path::new(REF).is_dir() {
+        println!("skipped: ../shared/reference not found");
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tmp");
+    let (walk, stat) = (dir.path().join("walk.mcap"), dir.path().join("static.mcap"));
+    import(
+        &[
+            "subject01_walk1.trc",
+            "subject01_walk1_grf.mot",
+            "subject01_walk1_grf.xml",
+        ],
+        &walk,
+    );
+    import(&["subject01_static.trc"], &stat);
+    let out = dir.path().join("out.mcap");
+    let mut opts = ProcessOptions {
+        variant: "gait".into(),
+        ..ProcessOptions::default()
+    };
+    opts.kinematics.static_trial = Some(stat);
+    let s = process(&walk, &out, &opts, &[], &NoProgress).expect("processes");
+    let k = s.kinematics.as_ref().expect("kinematics from markers");
+    assert_eq!(k.protocol, "opensim-walk", "auto-detected");
+    let t = |j: &str| series(&out, "/joint/torque", &[j, "flexion"]);
+    let per_kg =
+        |v: Vec<f64>, sign: f64| max(&v.iter().map(|x| sign * x / MASS).collect::<Vec<_>>());
+    // Signs (README): + about each proximal y = hip extension, knee flexion, ankle
+    // plantarflexion.
+    let ankle = per_kg(t("ankle_r"), 1.0);
+    let knee_ext = per_kg(t("knee_r"), -1.0);
+    let hip_ext = per_kg(t("hip_r"), 1.0);
+    let hip_flex = per_kg(t("hip_r"), -1.0);
+    println!(
+        "right side, N·m/kg: ankle plantarflexion {ankle:.3} (Winter 1.688), knee extension \
+         {knee_ext:.3} (0.615), hip extension {hip_ext:.3} (0.600), hip flexion {hip_flex:.3} \
+         (0.404); marker RMS mean {:.1} mm, max {:.1} mm (worst {}), {:.2} iterations/frame; {}",
+        k.mean_rms * 1e3,
+        k.max_rms * 1e3,
+        k.worst_marker,
+        k.mean_iterations,
+        k.calibration
+    );
+    assert!((1.2..=2.1).contains(&ankle), "ankle {ankle}");
+    assert!((0.2..=1.2).contains(&knee_ext), "knee {knee_ext}");
+    assert!((0.3..=1.5).contains(&hip_ext), "hip ext {hip_ext}");
+    assert!((0.2..=1.2).contains(&hip_flex), "hip flex {hip_flex}");
+    assert!(k.mean_rms < 0.025, "marker RMS {}", k.mean_rms);
+}
