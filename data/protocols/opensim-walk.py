@@ -52,5 +52,7 @@ for m in re.finditer(r'<Marker name="([^"]*)">(.*?)</Marker>',x,re.S):
             seg='upper_trunk'; loc=[g[0]/L_UT, g[1]/L_UT, (g[2]-XIPH)/L_UT]
             how='upper trunk: gait2392 torso point x %.4f (1.75/1.80), rel. bodyload XIPH, / upper-trunk length'%s
     out.append((name,seg,loc,body,p,how))
+# Weights (bodyload's choice, see the .toml header): pelvis markers 5, acromia 0.2, Top.Head 0.5.
+WEIGHT={'R.ASIS':5.0,'L.ASIS':5.0,'V.Sacral':5.0,'R.Acromium':0.2,'L.Acromium':0.2,'Top.Head':0.5}
 for o in out:
-    print('[[marker]]\nname = "%s"\nsegment = "%s"\nposition = [%.4f, %.4f, %.4f]\nweight = 1.0\n# gait2392 %s [%s]; %s\n'%(o[0],o[1],*o[2],o[3],', '.join('%g'%c for c in o[4]),o[5]))
+    print('[[marker]]\nname = "%s"\nsegment = "%s"\nposition = [%.4f, %.4f, %.4f]\nweight = %s\n# gait2392 %s [%s]; %s\n'%(o[0],o[1],*o[2],WEIGHT.get(o[0],1.0),o[3],', '.join('%g'%c for c in o[4]),o[5]))

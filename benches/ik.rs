@@ -1,0 +1,81 @@
+//! Global inverse kinematics of the whole-body model (issue 4, performance): 58 markers (the
+//! synth protocol without its 8 hand markers: the hands are then held by the prior), the
+//! synthetic walk with 2 mm noise, one frame after another on one thread.
+//!
+//! Measured: the 100 frames of a 1 s walk solved warm-started (each frame from the previous
+//! ones) — frames/s = 100 / time. Same-run baseline: the same frames solved cold (every frame
+//! from the standing posture with the root fitted to its markers), which is what a solver
+//! without a warm start pays.
+
+use bodyload::kinematics::ik::{IkOptions, IkSolver};
+use bodyload::kinematics::protocol::{synth_protocol, MarkerSet};
+use bodyload::model::{build, parse_model, STANDARD_MODEL, STANDARD_MODEL_ORIGIN};
+use bodyload::synth::markers::walking_marker_track;
+use bodyload::synth::{walking, WalkOptions};
+use criterion::{criterion_group, criterion_main, Criterion};
+use nalgebra::Vector3;
+
+fn bench(c: &mut Criterion) {
+    let opts = WalkOptions {
+        duration: 1.0,
+        ..WalkOptions::default()
+    };
+    let data = parse_model(STANDARD_MODEL, STANDARD_MODEL_ORIGIN).expect("model");
+    let model = build(&data, &opts.subject, &"whole-body".parse().expect("v")).expect("build");
+    let full = synth_protocol()
+        .expect("protocol")
+        .bind(&model)
+        .expect("bind");
+    let keep: Vec<usize> = (0..full.len())
+        .filter(|&k| {
+            !full.names[k].contains("MC")
+                && !full.names[k].contains("HND")
+                && !full.names[k].contains("THB")
+        })
+        .collect();
+    let set = MarkerSet {
+        names: keep.iter().map(|&k| full.names[k].clone()).collect(),
+        segment: keep.iter().map(|&k| full.segment[k]).collect(),
+        offset: keep.iter().map(|&k| full.offset[k]).collect(),
+        weight: keep.iter().map(|&k| full.weight[k]).collect(),
+    };
+    assert!((40..=60).contains(&set.len()), "{} markers", set.len());
+    let truth = walking(&model, &opts).expect("walk");
+    let track = walking_marker_track(&set, &truth, 0.002, 5).expect("markers");
+    let nm = track.n_markers();
+    let frames: Vec<Vec<Vector3<f64>>> = (0..track.n_frames())
+        .map(|f| track.positions[f * nm..(f + 1) * nm].to_vec())
+        .collect();
+    let mut group = c.benchmark_group("ik");
+    group.sample_size(10);
+    for (label, warm) in [("warm-started", true), ("baseline: cold start", false)] {
+        let ik = IkOptions {
+            warm_start: warm,
+            ..IkOptions::default()
+        };
+        let name = format!("{label}, {} markers, {} frames", set.len(), frames.len());
+        group.bench_function(&name, |b| {
+            b.iter(|| {
+                let mut s = IkSolver::new(&model, &set, ik.clone()).expect("solver");
+                let mut iterations = 0;
+                for y in &frames {
+                    iterations += s.solve(std::hint::black_box(y)).expect("solve").iterations;
+                }
+                iterations
+            })
+        });
+        let mut s = IkSolver::new(&model, &set, ik.clone()).expect("solver");
+        let it: usize = frames
+            .iter()
+            .map(|y| s.solve(y).expect("solve").iterations)
+            .sum();
+        println!(
+            "{label}: {:.2} iterations/frame",
+            it as f64 / frames.len() as f64
+        );
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
