@@ -70,8 +70,10 @@ fn max(v: &[f64]) -> f64 {
 /// variation of the moment curves of roughly 40–70 % at the knee and hip, ≈ 20–30 % at the
 /// ankle): ankle plantarflexion 1.2–2.1, knee extension 0.2–1.2, hip extension 0.3–1.5,
 /// hip flexion 0.2–1.2 N·m/kg. The right side has a complete stance in the 2.5 s trial.
-/// Marker fit: the mean RMS over frames below 25 mm (printed; the gait variant's rigid HAT
-/// carries the sternum, acromia and head markers).
+/// Marker fit: the mean RMS over frames below 25 mm (observed 21.9 mm, worst marker
+/// R.Acromium: the gait variant's rigid HAT carries the sternum, acromia and head markers,
+/// and the acromia, weighted 0.2, move with the shoulder girdle). Observed peaks: ankle 1.81,
+/// knee extension 0.48, hip extension 0.76, hip flexion 0.42 N·m/kg.
 #[test]
 fn opensim_walk_moments_are_physiological() {
     if !Path::new(REF).is_dir() {
