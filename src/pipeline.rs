@@ -358,6 +358,9 @@ fn markers_to_poses(
             "--kinematics markers: the recording has no marker channel".into(),
         ));
     };
+    // Vicon labels markers `SUBJECT:NAME`; protocols name them without the subject.
+    let stripped = kin_stage::strip_subject_prefix(track);
+    let track = stripped.as_ref().unwrap_or(track);
     // The subject and its calibration: a saved one, or calibrated now.
     let (subject, cal) = match &k.subject_file {
         Some(path) => {
@@ -460,6 +463,8 @@ fn write_kinematics(
     let (Some(track), Some(poses)) = (rec.markers.as_ref(), rec.poses.as_ref()) else {
         return Ok(());
     };
+    let stripped = kin_stage::strip_subject_prefix(track);
+    let track = stripped.as_ref().unwrap_or(track);
     let model = &k.model;
     let ns = model.segments.len();
     let ch = writer.add_channel(

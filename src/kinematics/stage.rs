@@ -86,8 +86,9 @@ impl Default for KinematicsOptions {
 }
 
 /// Pick the protocol: `spec` is an embedded name or a protocol file; `None` picks the
-/// embedded protocol with the most marker names in `names` (it must match at least half of
-/// its markers, else an error lists the candidates' matches and says to give `--protocol`).
+/// embedded protocol with the largest share of its marker names in `names` (at least 30 %:
+/// a lower-body Plug-in Gait session has 13 of the full-body set's 40; else an error lists
+/// the candidates' matches and says to give `--protocol`).
 pub fn resolve_protocol(spec: Option<&str>, names: &[String]) -> Result<Protocol> {
     if let Some(s) = spec {
         if let Some((_, text, origin)) = EMBEDDED_PROTOCOLS.iter().find(|p| p.0 == s) {
@@ -120,7 +121,7 @@ pub fn resolve_protocol(spec: Option<&str>, names: &[String]) -> Result<Protocol
         .map(|s| format!("{} {}/{}", s.2, s.1, s.3.markers.len()))
         .collect();
     match scores.into_iter().next() {
-        Some((ratio, _, _, p)) if ratio >= 0.5 => Ok(p),
+        Some((ratio, _, _, p)) if ratio >= 0.3 => Ok(p),
         _ => Err(Error::BadOption(format!(
             "no embedded marker protocol fits this recording's markers (matched: {}); give \
              --protocol FILE (format: data/protocols/synth.toml)",
@@ -390,6 +391,27 @@ pub fn solve_track(
         });
     }
     Ok((poses, quality))
+}
+
+/// The track with a common subject prefix stripped from its marker names (`A22:LASI` →
+/// `LASI`, as Vicon writes labels for a named subject), when every name has one and the
+/// stripped names stay unique; `None` when there is nothing to strip.
+pub fn strip_subject_prefix(track: &MarkerTrack) -> Option<MarkerTrack> {
+    let stripped: Vec<String> = track
+        .names
+        .iter()
+        .map(|n| n.rsplit_once(':').map(|(_, b)| b.to_string()))
+        .collect::<Option<Vec<_>>>()?;
+    let mut unique = stripped.clone();
+    unique.sort();
+    unique.dedup();
+    if unique.len() != stripped.len() {
+        return None;
+    }
+    Some(MarkerTrack {
+        names: stripped,
+        ..track.clone()
+    })
 }
 
 /// Lab positions of every marker of `set` on `poses` (one pose per model segment).
