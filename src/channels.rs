@@ -63,6 +63,11 @@ pub const SCENE: &str = "/scene";
 /// Segment frames (`foxglove.FrameTransforms`, protobuf), parent = proximal segment or
 /// `world`.
 pub const SCENE_TRANSFORMS: &str = "/scene/transforms";
+/// Quality of the inverse kinematics per marker frame: marker RMS, worst marker, flagged
+/// segments, per-marker error.
+pub const QUALITY_KINEMATICS: &str = "/quality/kinematics";
+/// The model's markers at the conditioned segment poses (the calibrated placement), lab, m.
+pub const FITTED_MARKERS: &str = "/markers/fitted";
 
 /// Builds one JSON object as text, in insertion order.
 #[derive(Debug, Default, Clone)]

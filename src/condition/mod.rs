@@ -746,9 +746,12 @@ fn implausible_axis(v: &Vector3<f64>, limit: f64) -> Option<&'static str> {
 fn check_plausible(rec: &Recording) -> Result<()> {
     if let Some(m) = &rec.markers {
         let n = m.names.len().max(1);
-        if let Some((k, p, axis)) = m.positions.iter().enumerate().find_map(|(k, p)| {
-            implausible_axis(p, MAX_POSITION_M).map(|axis| (k, p, axis))
-        }) {
+        if let Some((k, p, axis)) = m
+            .positions
+            .iter()
+            .enumerate()
+            .find_map(|(k, p)| implausible_axis(p, MAX_POSITION_M).map(|axis| (k, p, axis)))
+        {
             let (frame, marker) = (k / n, k % n);
             return Err(bad_value(
                 rec,
