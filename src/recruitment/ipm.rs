@@ -65,11 +65,17 @@ fn q_of_y_full(y: f64, alpha: f64, guess: f64) -> (f64, f64, f64) {
             qn = 0.5 * q;
         }
         let qn = qn.min(1.0);
-        let done = (qn - q).abs() <= 1e-14 * qn;
-        q = qn;
-        if done {
+        let eps = (qn - q) / q;
+        if eps.abs() <= 1e-8 {
+            // Converged: Newton's error after a relative step ε is ~0.3 ε² (≤ 3e-17 q). The
+            // logs move to `qn` by their series in ε (remainder O(ε³) ≤ 1e-24), which saves
+            // the `ln` and `exp` of a confirming iteration.
+            lnq += eps * (1.0 - 0.5 * eps);
+            qb1 *= 1.0 + (BETA - 1.0) * eps * (1.0 + 0.5 * (BETA - 2.0) * eps);
+            q = qn;
             break;
         }
+        q = qn;
         lnq = q.ln();
         qb1 = ((BETA - 1.0) * lnq).exp();
     }

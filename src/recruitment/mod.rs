@@ -327,7 +327,7 @@ pub fn kkt_residual(
         }
     }
     let primal = acc.iter().fold(0.0f64, |m, s| m.max(s.abs() / scale_p));
-    // Two passes (scale, then residual) so that nothing is allocated.
+    // Gradient parts per muscle, computed once (stack buffer for the usual n ≤ 64).
     let grad = |m: usize| {
         let (c, p) = cost_coeffs(problem.so_ratio[m]);
         let g = if q[m] > 0.0 {
@@ -337,14 +337,22 @@ pub fn kkt_residual(
         } else {
             f64::INFINITY
         };
-        let rl: f64 = (0..d)
-            .map(|j| problem.moment_arms[m * d + j] * lambda[j])
-            .sum();
+        let col = &problem.moment_arms[m * d..(m + 1) * d];
+        let rl: f64 = col.iter().zip(lambda).map(|(r, l)| r * l).sum();
         (g, problem.force_fns[m].deriv(q[m]) * rl)
+    };
+    let mut gstack = [(0.0f64, 0.0f64); 64];
+    let mut gheap = Vec::new();
+    let parts: &mut [(f64, f64)] = if n <= 64 {
+        &mut gstack[..n]
+    } else {
+        gheap.resize(n, (0.0, 0.0));
+        &mut gheap[..]
     };
     let mut sigma = 0.0f64;
     for m in 0..n {
         let (g, t) = grad(m);
+        parts[m] = (g, t);
         if g.is_finite() {
             sigma = sigma.max(g.abs());
         }
@@ -353,7 +361,7 @@ pub fn kkt_residual(
     let sigma = sigma.max(1e-300);
     let mut stationarity = 0.0f64;
     for m in 0..n {
-        let (g, t) = grad(m);
+        let (g, t) = parts[m];
         let s = (g - t) / sigma;
         let proj = (q[m] - s).clamp(0.0, 1.0);
         let r = (q[m] - proj).abs();

@@ -563,6 +563,25 @@ impl TensionStage {
         &self.states
     }
 
+    /// The recruitment problem group `group` (index in [`TensionStage::groups`] order) solved
+    /// at the last frame — moment arms, required torques, force functions of that frame's
+    /// state — so it can be re-solved apart (tests, cross-checks). `None` for an index out of
+    /// range or a group without muscles.
+    pub fn group_problem(&self, group: usize) -> Option<RecruitmentProblem<'_>> {
+        let g = self.groups.get(group)?;
+        if g.info.muscles.is_empty() {
+            return None;
+        }
+        Some(RecruitmentProblem {
+            n_dof: g.info.dofs.len(),
+            moment_arms: &g.arms,
+            torques: &g.torques,
+            force_fns: &g.fns,
+            so_ratio: &g.so,
+            reserve_weight: self.opts.reserve_weight,
+        })
+    }
+
     /// The last frame's output.
     pub fn frame(&self) -> &TensionFrame {
         &self.frame

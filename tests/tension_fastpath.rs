@@ -1,0 +1,117 @@
+//! The optimised muscle stage (warm-started interior point, reused workspaces, the shortcuts in
+//! `q(y)` and the KKT check) gives, frame by frame, the tensions of independent solves of the
+//! same recruitment problems: the interior point from a cold start and the clarabel SQP.
+
+use bodyload::dynamics::{inverse_dynamics, DynamicsFrame, SegmentMotion};
+use bodyload::model::{build, parse_model, Model, Variant, STANDARD_MODEL, STANDARD_MODEL_ORIGIN};
+use bodyload::recruitment::{objective, solve, SolveOptions, Solver, Status, Workspace};
+use bodyload::synth::{walking, WalkOptions};
+use bodyload::tension::{TensionOptions, TensionStage};
+use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion};
+
+fn model(variant: &str) -> Model {
+    let data = parse_model(STANDARD_MODEL, STANDARD_MODEL_ORIGIN).unwrap();
+    let subject = WalkOptions::default().subject;
+    build(&data, &subject, &variant.parse::<Variant>().unwrap()).unwrap()
+}
+
+fn poses_of(motion: &[SegmentMotion]) -> Vec<Isometry3<f64>> {
+    motion
+        .iter()
+        .map(|m| {
+            Isometry3::from_parts(
+                Translation3::from(m.origin),
+                UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m.rotation)),
+            )
+        })
+        .collect()
+}
+
+fn converged(s: Status) -> bool {
+    matches!(s, Status::Optimal | Status::ReserveUsed)
+}
+
+/// Whole-body synthetic walk (1.2 s at 100 Hz). At every frame and group the stage's solution
+/// (warm-started) has the objective `Σ 1/T + w Σ r²` of a cold-started interior-point solve of
+/// the same problem, and every 4th frame of a cold clarabel SQP solve, to 1e-6 relative: all
+/// stop at a relative KKT residual ≤ 1e-6 of a convex program, so the warm start and the
+/// shortcuts may change the path, not the optimal value. Tensions agree to 2e-2 of the group's
+/// largest tension (floor 1 N), not 1e-6: measured 1.1e-2 with the code before this change as
+/// well — the objective is flat along some directions (reserve-carried DOFs, near-equivalent
+/// muscles), so a KKT residual of 1e-8 pins the value, not every tension. Frames where a solve
+/// did not converge are skipped (counted; fewer than 5 %).
+#[test]
+fn optimised_stage_matches_cold_and_sqp_solves() {
+    let m = model("whole-body");
+    let o = WalkOptions {
+        duration: 1.2,
+        rate: 100.0,
+        plate_rate: 500.0,
+        ..WalkOptions::default()
+    };
+    let truth = walking(&m, &o).unwrap();
+    let mut stage = TensionStage::new(&m, o.subject.mass, &TensionOptions::default()).unwrap();
+    let mut dynf = DynamicsFrame::new(&m).unwrap();
+    let ng = stage.groups().len();
+    let members: Vec<Vec<usize>> = stage.groups().map(|g| g.muscles.clone()).collect();
+    let mut ws = Workspace::new();
+    let cold_ipm = SolveOptions {
+        tolerance: stage.options().tolerance,
+        ..SolveOptions::default()
+    };
+    let cold_sqp = SolveOptions {
+        solver: Solver::SqpClarabel,
+        ..cold_ipm
+    };
+    let (mut compared, mut skipped, mut worst, mut worst_j) = (0usize, 0usize, 0.0f64, 0.0f64);
+    for i in 0..truth.n_frames() {
+        let (motion, ext) = truth.frame(i);
+        inverse_dynamics(&m, motion, ext, &mut dynf).unwrap();
+        let f = stage
+            .step(truth.times[i], &poses_of(motion), &dynf)
+            .unwrap();
+        let (tension, q) = (f.tension.clone(), f.q.clone());
+        let groups = f.groups.clone();
+        for gi in 0..ng {
+            let Some(pr) = stage.group_problem(gi) else {
+                continue;
+            };
+            if !converged(groups[gi].status) {
+                skipped += 1;
+                continue;
+            }
+            let q_stage: Vec<f64> = members[gi].iter().map(|&mi| q[mi]).collect();
+            let j_stage = objective(&pr, &q_stage, &groups[gi].reserve);
+            let mut refs = vec![solve(&pr, &cold_ipm, None, &mut ws).unwrap()];
+            if i % 4 == 0 {
+                refs.push(solve(&pr, &cold_sqp, None, &mut ws).unwrap());
+            }
+            for r in refs.iter().filter(|r| converged(r.status)) {
+                let dj = (j_stage - r.objective).abs() / r.objective.abs().max(1e-300);
+                worst_j = worst_j.max(dj);
+                assert!(
+                    dj <= 1e-6,
+                    "frame {i} group {gi}: objective {j_stage} (stage) vs {} ({:?})",
+                    r.objective,
+                    r.solver_used
+                );
+                let scale = r.tension.iter().fold(1.0f64, |a, f| a.max(f.abs()));
+                for (local, &mi) in members[gi].iter().enumerate() {
+                    let e = (tension[mi] - r.tension[local]).abs() / scale;
+                    worst = worst.max(e);
+                    assert!(
+                        e <= 2e-2,
+                        "frame {i} group {gi} muscle {mi}: stage {} N, {:?} reference {} N",
+                        tension[mi],
+                        r.solver_used,
+                        r.tension[local]
+                    );
+                }
+                compared += 1;
+            }
+            skipped += refs.iter().filter(|r| !converged(r.status)).count();
+        }
+    }
+    println!("compared {compared} solves, skipped {skipped}, worst objective difference {worst_j:.2e}, worst tension difference {worst:.2e} of the group peak");
+    assert!(compared > 0 && skipped * 20 < compared + skipped);
+}
