@@ -16,7 +16,7 @@ seed() { # target, files...
   mkdir -p "$corpus/$t"
   for f in "$@"; do [ -f "$f" ] && cp -f "$f" "$corpus/$t/" || true; done
 }
-bin="${CARGO_TARGET_DIR:-target}/release/bodyload"
+bin="${BODYLOAD:-${CARGO_TARGET_DIR:-target}/release/bodyload}"
 [ -x "$bin" ] || cargo build --release --quiet
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
 "$bin" synth --motion analytic --duration 0.05 --rate 100 -o "$tmp/analytic.mcap" >/dev/null 2>&1

@@ -447,6 +447,9 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> anyhow::Result<u8> {
     match cli.command {
         Command::Process(args) => process(*args),
+        Command::Inspect { file, json } if bodyload::io::ros::is_bag(&file) => {
+            inspect_bag(&file, json)
+        }
         Command::Inspect { file, json } => {
             let report = bodyload::io::inspect(&file)
                 .with_context(|| format!("cannot inspect {}", file.display()))?;
@@ -642,6 +645,31 @@ fn batch(
         results.len() - processed - failed
     );
     Ok(if failed > 0 { 1 } else { 0 })
+}
+
+/// A ROS 1 bag: its topics, types, message counts and time spans.
+fn inspect_bag(file: &std::path::Path, json: bool) -> anyhow::Result<u8> {
+    let topics = bodyload::io::ros::bag_topics(file)
+        .with_context(|| format!("cannot inspect {}", file.display()))?;
+    if json {
+        let v = serde_json::json!({ "file": file, "format": "ROS 1 bag", "topics": topics });
+        out(&format!("{}\n", serde_json::to_string_pretty(&v)?))?;
+        return Ok(0);
+    }
+    let t0 = topics.iter().map(|t| t.first_ns).min().unwrap_or(0);
+    let mut text = format!("{}: ROS 1 bag, {} topics\n", file.display(), topics.len());
+    for t in &topics {
+        text.push_str(&format!(
+            "  {:<36} {:<36} {:>8} messages  {:.3}–{:.3} s\n",
+            t.topic,
+            t.type_name,
+            t.messages,
+            (t.first_ns - t0) as f64 * 1e-9,
+            (t.last_ns - t0) as f64 * 1e-9
+        ));
+    }
+    out(&text)?;
+    Ok(0)
 }
 
 fn diff(a: DiffArgs) -> anyhow::Result<u8> {

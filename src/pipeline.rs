@@ -255,7 +255,7 @@ pub fn process(
 
     // 1c. Kinematics from markers: protocol → calibrated subject → inverse kinematics per
     // frame → segment poses, conditioned below like recorded ones.
-    let kin = match kinematics_from_markers(&rec, opts) {
+    let kin = match kinematics_from_markers(input, &rec, opts, &mut warnings) {
         true => {
             progress.stage("inverse kinematics", 0);
             let (k, poses) = markers_to_poses(input, opts, &rec, &mut warnings)?;
@@ -288,12 +288,13 @@ pub fn process(
 
     progress.stage("writing", cond.times.len() as u64);
     write_conditioned(&mut writer, &rec, &cond, &mut summary, progress)?;
-    if let Some(k) = &kin {
-        write_kinematics(&mut writer, &rec, &cond, k, &mut summary)?;
-    }
+    let fitted = match &kin {
+        Some(k) => write_kinematics(&mut writer, &rec, &cond, k, &mut summary)?,
+        None => None,
+    };
 
-    // 3. The fold over frames: inverse dynamics, when the recording carries segment poses
-    // (marker-based kinematics joins here in a later stage).
+    // 3. The fold over frames: inverse dynamics, muscle geometry, tensions and energy, the
+    // scene — from the recorded or the fitted segment poses.
     let model = match &cond.poses {
         Some(poses) => {
             let (subject, model) = match kin {
@@ -313,6 +314,7 @@ pub fn process(
                 &model,
                 subject.stature,
                 opts,
+                fitted.as_ref(),
                 &mut summary,
                 &mut warnings,
                 progress,
@@ -358,11 +360,47 @@ struct KinematicsRun {
 
 /// Whether the segment motion comes from the markers: `--kinematics markers`, or `auto` with
 /// markers and no recorded poses.
-fn kinematics_from_markers(rec: &Recording, opts: &ProcessOptions) -> bool {
-    match opts.kinematics.source.as_str() {
+///
+/// `auto` runs the kinematics only when it can: markers without poses, a protocol that fits
+/// their names and a subject (a file, the command line or the recording). Otherwise the
+/// markers and plates are conditioned alone, with a warning that says what was missing;
+/// `--kinematics markers` makes each of these an error instead.
+fn kinematics_from_markers(
+    input: &Path,
+    rec: &Recording,
+    opts: &ProcessOptions,
+    warnings: &mut Vec<Warning>,
+) -> bool {
+    let k = &opts.kinematics;
+    match k.source.as_str() {
         "markers" => rec.markers.is_some(),
         "poses" => false,
-        _ => rec.poses.is_none() && rec.markers.is_some(),
+        _ => {
+            let Some(track) = rec.markers.as_ref().filter(|_| rec.poses.is_none()) else {
+                return false;
+            };
+            let skip = |why: String| Warning {
+                topic: Some(track.topic.clone()),
+                time_s: None,
+                message: format!(
+                    "no inverse kinematics or dynamics: {why}; the markers and plates are only \
+                     conditioned (--kinematics markers makes this an error)"
+                ),
+            };
+            let stripped = kin_stage::strip_subject_prefix(track);
+            let names = &stripped.as_ref().unwrap_or(track).names;
+            if let Err(e) = kin_stage::resolve_protocol(k.protocol.as_deref(), names) {
+                warnings.push(skip(e.to_string()));
+                return false;
+            }
+            if k.subject_file.is_none() {
+                if let Err(e) = resolve_subject(input, opts, rec) {
+                    warnings.push(skip(e.to_string()));
+                    return false;
+                }
+            }
+            true
+        }
     }
 }
 
@@ -472,18 +510,25 @@ fn kinematics_summary(cal: &kin_stage::CalibratedModel, q: &IkQuality) -> Kinema
     }
 }
 
+/// The model's markers at the conditioned poses, on the analysis clock (frame-major), for the
+/// scene.
+struct FittedMarkers {
+    names: Vec<String>,
+    positions: Vec<nalgebra::Vector3<f64>>,
+}
+
 /// The kinematics channels: `/quality/kinematics` per marker frame (stamped at the marker
 /// sample it was solved at) and `/markers/fitted` (the calibrated markers at the conditioned
-/// poses, on the analysis clock).
+/// poses, on the analysis clock), whose positions it returns.
 fn write_kinematics(
     writer: &mut OutputWriter,
     rec: &Recording,
     cond: &Conditioned,
     k: &KinematicsRun,
     summary: &mut Summary,
-) -> Result<()> {
+) -> Result<Option<FittedMarkers>> {
     let (Some(track), Some(poses)) = (rec.markers.as_ref(), rec.poses.as_ref()) else {
-        return Ok(());
+        return Ok(None);
     };
     let stripped = kin_stage::strip_subject_prefix(track);
     let track = stripped.as_ref().unwrap_or(track);
@@ -545,7 +590,7 @@ fn write_kinematics(
 
     // Fitted markers on the analysis clock, from the conditioned (filtered) poses.
     let Some(cp) = cond.poses.as_ref() else {
-        return Ok(());
+        return Ok(None);
     };
     let map = pose_map(model, cp)?;
     let np = cp.segments.len();
@@ -555,12 +600,17 @@ fn write_kinematics(
         io::schema::MARKER_FRAME_SCHEMA,
     )?;
     let mut fitted = Vec::new();
+    let mut all = FittedMarkers {
+        names: k.markers.names.clone(),
+        positions: Vec::with_capacity(cond.times.len() * k.markers.names.len()),
+    };
     for (f, &t) in cond.times.iter().enumerate() {
         for (s, &p) in map.iter().enumerate() {
             let i = f * np + p;
             frame_poses[s] = nalgebra::Isometry3::from_parts(cp.origin[i].into(), cp.rotation[i]);
         }
         kin_stage::fitted_markers(&k.markers, &frame_poses, &mut fitted);
+        all.positions.extend_from_slice(&fitted);
         json.clear();
         for (name, p) in k.markers.names.iter().zip(&fitted) {
             json.open(name)
@@ -575,7 +625,7 @@ fn write_kinematics(
         .channels
         .entry(channels::FITTED_MARKERS.to_string())
         .or_default() += cond.times.len() as u64;
-    Ok(())
+    Ok(Some(all))
 }
 
 /// The subject: command-line values override the recording's `bodyload.subject` record; a
@@ -772,6 +822,7 @@ fn fold_dynamics(
     model: &Model,
     stature: f64,
     opts: &ProcessOptions,
+    fitted: Option<&FittedMarkers>,
     summary: &mut Summary,
     warnings: &mut Vec<Warning>,
     progress: &dyn Progress,
@@ -1184,7 +1235,10 @@ fn fold_dynamics(
                 time_ns: time,
                 poses: &[],
                 measured,
-                fitted: None,
+                fitted: fitted.map(|m| crate::scene::Markers {
+                    names: &m.names,
+                    positions: &m.positions[k * m.names.len()..(k + 1) * m.names.len()],
+                }),
                 loads: &loads,
                 muscle_points: None,
                 tensions: tension.as_ref().map(|st| st.frame().tension.as_slice()),
@@ -1322,7 +1376,7 @@ pub enum Outcome {
 /// The suffix of batch outputs; files with it are never taken as inputs.
 pub const OUTPUT_SUFFIX: &str = ".loads.mcap";
 
-/// Expand the command line's inputs: files as given, folders to their `*.mcap` files (not
+/// Expand the command line's inputs: files as given, folders to their `*.mcap` and `*.bag` files (not
 /// recursively, outputs of earlier batches left out); sorted and without duplicates, so that
 /// shares are stable across runs and machines.
 pub fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
@@ -1337,7 +1391,8 @@ pub fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
                     .file_name()
                     .map(|n| n.to_string_lossy().into_owned())
                     .unwrap_or_default();
-                if path.is_file() && name.ends_with(".mcap") && !name.ends_with(OUTPUT_SUFFIX) {
+                let recording = name.ends_with(".mcap") || name.ends_with(".bag");
+                if path.is_file() && recording && !name.ends_with(OUTPUT_SUFFIX) {
                     out.push(path);
                 }
             }
@@ -1408,8 +1463,25 @@ pub fn process_batch(
         .num_threads(batch.jobs.max(1))
         .build()
         .map_err(|e| Error::BadOption(format!("--jobs {}: {e}", batch.jobs)))?;
+    // Two inputs with one stem (`a.mcap`, `a.bag`) would write one output: the first in
+    // sorted order keeps it, the others are reported.
+    let mut first_with_output: BTreeMap<PathBuf, &PathBuf> = BTreeMap::new();
+    for input in inputs {
+        first_with_output
+            .entry(batch_output(input, &batch.out_dir))
+            .or_insert(input);
+    }
     let run = |input: &PathBuf| -> Outcome {
         let output = batch_output(input, &batch.out_dir);
+        if let Some(first) = first_with_output.get(&output).filter(|f| **f != input) {
+            return Outcome::Failed {
+                reason: format!(
+                    "its output {} is already {}'s; rename one of them",
+                    output.display(),
+                    first.display()
+                ),
+            };
+        }
         if crate::interrupt::requested() {
             return Outcome::Failed {
                 reason: Error::Interrupted.to_string(),

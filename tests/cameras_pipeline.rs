@@ -130,11 +130,9 @@ fn process_camera_walk_matches_marker_walk() {
 }
 
 /// Joint torques from the camera version equal those from the 3-D-marker version within the
-/// reconstruction error (noise-free: 1e-6 relative to the largest torque). Needs the
-/// marker → inverse kinematics → dynamics path in `process` (helper "ik"): until it lands,
-/// neither output has /joint/torque and this test is ignored.
+/// reconstruction error (noise-free: 1e-6 relative to the largest torque), through the whole
+/// marker → calibration → inverse kinematics → dynamics path of `process`.
 #[test]
-#[ignore = "needs marker → IK → dynamics in process (issue 4, helper ik)"]
 fn process_camera_walk_gives_the_same_joint_torques() {
     let dir = tempfile::tempdir().unwrap();
     let w = walk(1.5);

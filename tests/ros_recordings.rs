@@ -142,8 +142,12 @@ fn process_gives_the_same_derived_channels() {
                 "{name}/{f}: {}",
                 String::from_utf8_lossy(&o.stderr)
             );
+            // The vicon file's mm round trip moves markers by ~1 ulp; the inverse kinematics
+            // and the double differentiation (rate² = 1e4 s⁻²) carry that into torques of a
+            // few 1e-9 N·m (3e-11 of their size), so that file is compared to 1e-7.
+            let tolerance = if f.contains("vicon") { 1e-7 } else { TOL };
             let opts = DiffOptions {
-                tolerance: TOL,
+                tolerance,
                 ..DiffOptions::default()
             };
             let r = diff_files(&ref_out, &out, &opts).unwrap();
@@ -211,4 +215,69 @@ fn topic_roles_and_units() {
     assert_eq!(r.plates[0].plate, "FP1");
     let e = bodyload::pipeline::parse_topic_roles(&["marker-units=furlong".into()]).unwrap_err();
     assert!(e.to_string().contains("mm"), "{e}");
+}
+
+/// A folder of ROS bags runs as a batch like a folder of MCAP files (issue 7: "run a folder of
+/// ROS bags"): the bag and an MCAP of another stem are processed, an MCAP with the bag's stem
+/// is reported (one output name cannot serve two inputs), and `inspect` lists a bag's topics
+/// with their ROS types and message counts.
+#[test]
+fn folder_of_bags_runs_as_a_batch_and_inspects() {
+    let dir = tempfile::tempdir().unwrap();
+    let orig = synth(
+        dir.path(),
+        "walk",
+        &["--motion", "walking", "--duration", "0.3"],
+    );
+    let sub = dir.path().join("ros");
+    make_ros(&orig, &sub);
+    let archive = dir.path().join("archive");
+    std::fs::create_dir(&archive).unwrap();
+    std::fs::copy(sub.join("bag.bag"), archive.join("session1.bag")).unwrap();
+    std::fs::copy(&orig, archive.join("session2.mcap")).unwrap();
+    std::fs::copy(&orig, archive.join("session1.mcap")).unwrap();
+    let out = dir.path().join("out");
+    std::fs::create_dir(&out).unwrap();
+    let o = bodyload(&[
+        "process",
+        archive.to_str().unwrap(),
+        "--out-dir",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "one input must fail: {err}");
+    let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let outcome = |name: &str| -> String {
+        rows.as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["input"].as_str().unwrap().ends_with(name))
+            .map(|r| r["outcome"].to_string())
+            .unwrap_or_default()
+    };
+    assert!(outcome("session1.bag").contains("processed"), "{rows}");
+    assert!(outcome("session2.mcap").contains("processed"), "{rows}");
+    let dup = outcome("session1.mcap");
+    assert!(
+        dup.contains("failed") && dup.contains("session1.bag"),
+        "{dup}"
+    );
+    assert!(out.join("session1.loads.mcap").exists());
+
+    let o = bodyload(&[
+        "inspect",
+        archive.join("session1.bag").to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let topics = v["topics"].as_array().unwrap();
+    assert!(
+        topics
+            .iter()
+            .any(|t| t["type_name"] == "geometry_msgs/WrenchStamped"
+                && t["messages"].as_u64() > Some(0)),
+        "{v}"
+    );
 }

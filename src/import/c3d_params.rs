@@ -213,9 +213,12 @@ pub(crate) fn parse(bytes: &[u8]) -> Result<RawParameters, String> {
                 dims.push(byte(p)? as usize);
                 p += 1;
             }
+            // Up to 255 dimensions of up to 255 each: the product can overflow (found by
+            // fuzzing); a size past the file is an error either way.
             let count: usize = dims
                 .iter()
-                .product::<usize>()
+                .try_fold(1usize, |a, &d| a.checked_mul(d))
+                .ok_or_else(|| format!("parameter {name}: dimensions {dims:?} are too large"))?
                 .max(if ndims == 0 { 1 } else { 0 });
             let elem = match kind {
                 -1 | 1 => 1,
@@ -223,8 +226,10 @@ pub(crate) fn parse(bytes: &[u8]) -> Result<RawParameters, String> {
                 4 => 4,
                 other => return Err(format!("parameter {name}: unknown data type {other}")),
             };
-            let data_bytes = bytes
-                .get(p..p + count * elem)
+            let data_bytes = count
+                .checked_mul(elem)
+                .and_then(|n| n.checked_add(p))
+                .and_then(|end| bytes.get(p..end))
                 .ok_or_else(|| format!("parameter {name}: data runs past the end of the file"))?;
             let data = match kind {
                 -1 => ParamData::Chars(data_bytes.to_vec()),
