@@ -5,6 +5,9 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+mod io_support;
+
+use bodyload::io::schema::MARKER_FRAME;
 use bodyload::io::write_recording;
 use bodyload::synth::{analytic_recording, SynthOptions};
 use nalgebra::Vector3;
@@ -66,6 +69,16 @@ fn assert_no_output(out: &Path, what: &str) {
             );
         }
     }
+}
+
+/// A marker channel written raw, messages in the given (time, payload) order, with the io tests'
+/// own writer (so that nothing sorts or validates them first).
+fn raw_markers(path: &Path, messages: &[(u64, String)]) {
+    let msgs: Vec<io_support::Msg> = messages
+        .iter()
+        .map(|(t, p)| io_support::msg("/markers", MARKER_FRAME, *t, p))
+        .collect();
+    io_support::write_raw(path, io_support::Layout::default(), &msgs, &[]);
 }
 
 fn fixture(name: &str) -> PathBuf {
@@ -193,42 +206,17 @@ fn flipped_byte_in_a_chunk_is_reported() {
 fn schema_mismatch_names_topic_and_time() {
     let d = tempfile::tempdir().unwrap();
     let input = d.path().join("mismatch.mcap");
-    let mut w = mcap::Writer::new(std::io::BufWriter::new(
-        std::fs::File::create(&input).unwrap(),
-    ))
-    .unwrap();
-    let schema = w
-        .add_schema(
-            bodyload::io::schema::MARKER_FRAME,
-            "jsonschema",
-            bodyload::io::schema::MARKER_FRAME_SCHEMA.as_bytes(),
-        )
-        .unwrap();
-    let ch = w
-        .add_channel(schema, "/markers", "json", &Default::default())
-        .unwrap();
-    for (k, payload) in [
+    let payloads = [
         r#"{"RASI": {"x": 0.1, "y": 0.2, "z": 1.0}}"#,
         r#"{"RASI": {"x": 0.1, "y": 0.2, "z": 1.0}}"#,
         r#"{"RASI": [0.1, 0.2, 1.0]}"#,
-    ]
-    .iter()
-    .enumerate()
-    {
-        let t = 1_000_000_000 + k as u64 * 10_000_000;
-        w.write_to_known_channel(
-            &mcap::records::MessageHeader {
-                channel_id: ch,
-                sequence: k as u32,
-                log_time: t,
-                publish_time: t,
-            },
-            payload.as_bytes(),
-        )
-        .unwrap();
-    }
-    w.finish().unwrap();
-    drop(w);
+    ];
+    let messages: Vec<(u64, String)> = payloads
+        .iter()
+        .enumerate()
+        .map(|(k, p)| (1_000_000_000 + k as u64 * 10_000_000, p.to_string()))
+        .collect();
+    raw_markers(&input, &messages);
     let out = d.path().join("out.mcap");
     let o = bodyload(&["process", s(&input), "-o", s(&out), "--mass", "70"]);
     assert_error(
@@ -255,39 +243,19 @@ fn repeated_and_backward_timestamps() {
     // Backward jump: the file's message order is not its time order (written raw so that the
     // library's own writer cannot sort it first).
     let input = d.path().join("backward.mcap");
-    let mut w = mcap::Writer::new(std::io::BufWriter::new(
-        std::fs::File::create(&input).unwrap(),
-    ))
-    .unwrap();
-    let schema = w
-        .add_schema(
-            bodyload::io::schema::MARKER_FRAME,
-            "jsonschema",
-            bodyload::io::schema::MARKER_FRAME_SCHEMA.as_bytes(),
-        )
-        .unwrap();
-    let ch = w
-        .add_channel(schema, "/markers", "json", &Default::default())
-        .unwrap();
     let mut order: Vec<u64> = (0..40).collect();
     order.swap(20, 25);
-    for (seq, k) in order.iter().enumerate() {
-        let t = 1_000_000_000 + k * 10_000_000;
-        let z = 1.0 + 0.01 * *k as f64;
-        let payload = format!(r#"{{"RASI": {{"x": 0.1, "y": 0.2, "z": {z}}}}}"#);
-        w.write_to_known_channel(
-            &mcap::records::MessageHeader {
-                channel_id: ch,
-                sequence: seq as u32,
-                log_time: t,
-                publish_time: t,
-            },
-            payload.as_bytes(),
-        )
-        .unwrap();
-    }
-    w.finish().unwrap();
-    drop(w);
+    let messages: Vec<(u64, String)> = order
+        .iter()
+        .map(|&k| {
+            let z = 1.0 + 0.01 * k as f64;
+            (
+                1_000_000_000 + k * 10_000_000,
+                format!(r#"{{"RASI": {{"x": 0.1, "y": 0.2, "z": {z}}}}}"#),
+            )
+        })
+        .collect();
+    raw_markers(&input, &messages);
     let out = d.path().join("backward.out.mcap");
     let o = bodyload(&["process", s(&input), "-o", s(&out)]);
     assert_orderly(&o, "backward timestamps");
@@ -334,41 +302,16 @@ fn impossible_marker_and_plate_values_are_named() {
 
     // NaN in a marker coordinate, as some writers emit it (a missing marker is `null`).
     let input = d.path().join("nan.mcap");
-    let mut w = mcap::Writer::new(std::io::BufWriter::new(
-        std::fs::File::create(&input).unwrap(),
-    ))
-    .unwrap();
-    let schema = w
-        .add_schema(
-            bodyload::io::schema::MARKER_FRAME,
-            "jsonschema",
-            bodyload::io::schema::MARKER_FRAME_SCHEMA.as_bytes(),
-        )
-        .unwrap();
-    let ch = w
-        .add_channel(schema, "/markers", "json", &Default::default())
-        .unwrap();
-    for k in 0..20u64 {
-        let x = if k == 7 {
-            "NaN".to_string()
-        } else {
-            "0.1".into()
-        };
-        let payload = format!(r#"{{"RASI": {{"x": {x}, "y": 0.2, "z": 1.0}}}}"#);
-        let t = k * 10_000_000;
-        w.write_to_known_channel(
-            &mcap::records::MessageHeader {
-                channel_id: ch,
-                sequence: k as u32,
-                log_time: t,
-                publish_time: t,
-            },
-            payload.as_bytes(),
-        )
-        .unwrap();
-    }
-    w.finish().unwrap();
-    drop(w);
+    let messages: Vec<(u64, String)> = (0..20u64)
+        .map(|k| {
+            let x = if k == 7 { "NaN" } else { "0.1" };
+            (
+                k * 10_000_000,
+                format!(r#"{{"RASI": {{"x": {x}, "y": 0.2, "z": 1.0}}}}"#),
+            )
+        })
+        .collect();
+    raw_markers(&input, &messages);
     let out = d.path().join("nan.out.mcap");
     let o = bodyload(&["process", s(&input), "-o", s(&out)]);
     assert_error(
