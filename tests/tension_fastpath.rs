@@ -50,7 +50,13 @@ fn optimised_stage_matches_cold_and_sqp_solves() {
         ..WalkOptions::default()
     };
     let truth = walking(&m, &o).unwrap();
-    let mut stage = TensionStage::new(&m, o.subject.mass, &TensionOptions::default()).unwrap();
+    // The paper's ball joints, the problems the 2e-2 tension bound was measured on (with the
+    // default anatomical axes frame 26's right leg differs by 391 vs 377 N at equal objective).
+    let opts = TensionOptions {
+        muscle_axes: bodyload::tension::MuscleAxes::Ball,
+        ..TensionOptions::default()
+    };
+    let mut stage = TensionStage::new(&m, o.subject.mass, &opts).unwrap();
     let mut dynf = DynamicsFrame::new(&m).unwrap();
     let ng = stage.groups().len();
     let members: Vec<Vec<usize>> = stage.groups().map(|g| g.muscles.clone()).collect();

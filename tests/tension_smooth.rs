@@ -66,6 +66,10 @@ fn run(update: StateUpdate, relaxation: f64) -> Vec<(String, f64, f64)> {
     let opts = TensionOptions {
         state_update: update,
         relaxation,
+        // The paper's ball joints: the knee ab-adduction and rotation balance is what excites
+        // the oscillation this test measures (with the default anatomical axes even the
+        // unrelaxed predictor stays below 2 %).
+        muscle_axes: bodyload::tension::MuscleAxes::Ball,
         ..TensionOptions::default()
     };
     let mut stage = TensionStage::new(&m, o.subject.mass, &opts).unwrap();

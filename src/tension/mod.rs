@@ -20,7 +20,8 @@
 //!
 //! Merged segments count by the standard segments they stand for. Of a joint only the free
 //! axes ([`crate::model::Joint::free`]) are balanced: all three of a ball joint, only flexion
-//! in a 2-D (sagittal) variant. A group's muscles are those of its [`ChainGroup`]. A DOF on
+//! in a 2-D (sagittal) variant — and of those only the ones [`TensionOptions::muscle_axes`]
+//! gives the muscles (below, "Joint-carried axes"). A group's muscles are those of its [`ChainGroup`]. A DOF on
 //! which no muscle of its group has a lever arm is still balanced — by the reserve torque
 //! alone, which is then reported.
 //!
@@ -58,6 +59,21 @@
 //! → tensions `F_m(q_m)` and energy rates (Eq. 27–29, with the same state) → state update
 //! to this frame's lengths ([`MuscleState::update`], Eq. 17–20, backward-difference velocity)
 //! → energy integral (trapezoid, Eq. 26). Reported lengths and velocity are the updated ones.
+//!
+//! ## Joint-carried axes: knee ab-adduction and rotation, ankle axial rotation
+//! Departure from the paper's ball joints ([`TensionOptions::muscle_axes`]; the paper's
+//! behaviour is [`MuscleAxes::Ball`]). By default ([`MuscleAxes::Anatomical`]) the muscles
+//! balance only the flexion of each knee and the flexion and adduction (inversion–eversion)
+//! of each ankle; the knee's ab-adduction and axial moments are carried by the condylar
+//! contact and the ligaments (the external knee adduction moment of gait, ≈ 0.3–0.5 N·m/kg,
+//! shifts load between the compartments; Schipplein & Andriacchi 1991), and the foot's axial
+//! moment by the talus in the ankle mortise. Forcing the leg muscles to make them — lever
+//! arms of 1–2 cm — recruited ~1–2 kN of vasti, hamstrings and iliopsoas co-contraction in
+//! late stance on the OpenSim walk (vasti and hamstrings peaking at 46 % of the cycle,
+//! against Inman's early-stance and late-swing timing), needed reserves of up to 14 N·m at
+//! knee rotation, and raised the walking energy rate to 1.5 × Ralston's
+//! (`tests/real_walk_muscles.rs`). Those axes are left out of the group problems; their torque
+//! stays visible in `joint_required` beside the muscles' `joint_muscle`.
 //!
 //! ## Failures
 //! Malformed input (pose or dynamics counts, non-finite torques, times not increasing) is an
@@ -131,6 +147,37 @@ pub struct TensionOptions {
     /// Relaxation of the carried forces in [`StateUpdate::Predicted`]
     /// ([`MuscleState::settle`]), in (0, 1]; 1 = none.
     pub relaxation: f64,
+    /// Which joint axes the muscles balance (module notes, "Joint-carried axes").
+    pub muscle_axes: MuscleAxes,
+}
+
+/// Which free joint axes the recruitment balances with muscle torques.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MuscleAxes {
+    /// Every free axis of every joint: the paper's ball joints (§2.1).
+    Ball,
+    /// Knees (joints whose child is a shank): flexion only; ankles (child a foot): flexion and
+    /// adduction; every other joint all its free axes. The rest is carried by the joint.
+    #[default]
+    Anatomical,
+}
+
+impl MuscleAxes {
+    /// Whether the muscles balance `axis` of `joint` of `model` (given the axis is free).
+    pub fn balances(self, model: &Model, joint: usize, axis: Axis) -> bool {
+        if self == MuscleAxes::Ball || axis == Axis::Flexion {
+            return true;
+        }
+        let child = model.segments[model.joints[joint].child].name.as_str();
+        if child.starts_with("shank") {
+            false
+        } else if child.starts_with("foot") {
+            axis == Axis::Adduction
+        } else {
+            true
+        }
+    }
 }
 
 fn serialize_solver<S: serde::Serializer>(
@@ -161,6 +208,7 @@ impl Default for TensionOptions {
             initial_passes: 8,
             state_update: StateUpdate::default(),
             relaxation: RELAXATION,
+            muscle_axes: MuscleAxes::default(),
         }
     }
 }
@@ -440,6 +488,7 @@ impl TensionStage {
                     Axis::ALL
                         .into_iter()
                         .filter(move |a| model.joints[j].free[*a as usize])
+                        .filter(move |a| opts.muscle_axes.balances(model, j, *a))
                         .map(move |a| (j, a))
                 })
                 .collect();
