@@ -10,6 +10,22 @@
 //! per unit of `F̄ k q · |L̇^CE|`, i.e. W·s/m *per newton of maximum force*, Hill's
 //! shortening-heat coefficient `a/F̄ ≈ 0.2–0.35` — which is what we implement. Eq. 30:
 //! `0.685 W + 29.8` with W the body mass in kg gives watts (77.8 W for 70 kg).
+//!
+//! Lengthening. Eq. 28–29 as printed: a lengthening muscle (`L̇^CE ≥ 0`) has no shortening
+//! heat and no work — negative work is neither credited nor charged (Umberger-type models
+//! credit part of it); we keep the paper's rule.
+//!
+//! Magnitudes on real walking (`tests/real_walk_muscles.rs`, OpenSim walk, `gait` variant,
+//! 1.12–1.14 m/s): 3.97–4.04 W/kg against Ralston's 3.70–3.76 (ratio 1.07–1.08); basal 1.10,
+//! maintenance 0.71, shortening 0.48, work 1.68 W/kg. With the paper's ball knees
+//! ([`crate::tension::MuscleAxes::Ball`]) the co-contraction that balances knee ab-adduction
+//! and rotation raises every term (5.58 W/kg, ratio 1.5). The work is ~58 % of the muscles'
+//! energy, above the ~25–40 % efficiency of muscle. Two contributors, both the paper's and
+//! left as they are: with a constant pennation, Eq. 16–17 give
+//! `F^CE·L̇^CE = F^T·L̇^MT / cos²ᾱ` (up to +22 % at 25°, not power-consistent); and between
+//! frames the contractile element takes the whole musculotendon shortening (the tendon's
+//! recoil is not differentiated, [`crate::muscle::StateUpdate::Predicted`]), so the
+//! long-tendoned calf muscles do their push-off work in the CE.
 
 use crate::muscle::{active_states, force_length, MuscleParams, MuscleState};
 use crate::{Error, Result};
