@@ -202,6 +202,11 @@ struct ProcessArgs {
     /// inverse-dynamics-only run. Off by default while the stage's known issues are open.
     #[arg(long, value_name = "on|off", default_value = "off", value_parser = ["on", "off"])]
     recruitment: String,
+    /// Which joint axes the muscles balance: `anatomical` (default) leaves knee ab-adduction
+    /// and rotation and ankle axial rotation to the joint's contact and ligaments; `ball` makes
+    /// the muscles balance every axis of every ball joint, as the paper does (§2.1).
+    #[arg(long, value_name = "anatomical|ball", default_value = "anatomical", value_parser = ["anatomical", "ball"])]
+    muscle_axes: String,
     /// The Foxglove 3-D scene (/scene: stick figure, markers, ground reactions, muscles drawn
     /// thicker with tension; /scene/transforms: segment frames). `off` makes smaller outputs.
     #[arg(long, value_name = "on|off", default_value = "on", action = clap::ArgAction::Set,
@@ -535,7 +540,13 @@ fn process(a: ProcessArgs) -> anyhow::Result<u8> {
         plate_threshold: a.plate_threshold,
         geometry: a.geometry,
         recruitment: a.recruitment == "on",
-        tension: Default::default(),
+        tension: bodyload::tension::TensionOptions {
+            muscle_axes: match a.muscle_axes.as_str() {
+                "ball" => bodyload::tension::MuscleAxes::Ball,
+                _ => bodyload::tension::MuscleAxes::Anatomical,
+            },
+            ..Default::default()
+        },
         cameras: a.cameras.clone(),
         scene: a.scene,
         kinematics: a.kinematics.options()?,
