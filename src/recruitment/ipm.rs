@@ -12,6 +12,10 @@
 //! multipliers from the dual residual plus `μ0/y` with `μ0 = 1e-8 ·` the gradient scale
 //! (tuned on the 44-muscle trajectory test: 5.5 iterations per frame warm vs 13.5 cold).
 //! Stop: `|r_p|∞ ≤ tol·max(|τ|∞, 1)`, `|r_d|∞ ≤ tol·scale`, `μ ≤ 1e-3·tol·scale`.
+//!
+//! Before the warm interior point, [`active_set_newton`] from the previous frame's solution
+//! as it is (module notes of [`super`]); measured on the synthetic walk (whole body, 231
+//! frames) it converges on ~80 % of the group solves and halves the recruitment time.
 
 use super::{cost_coeffs, RecruitmentProblem, Solution, SolveOptions, Workspace};
 use crate::muscle::FAST_EXPONENT as BETA;
@@ -192,6 +196,166 @@ fn max_step_y(y: &[f64], dy: &[f64], mut alpha: f64) -> f64 {
     alpha
 }
 
+/// Active-set Newton from the iterate in `ws.y`, `ws.lam` (scaled): the bound sets from the
+/// projected gradient, Newton on the free muscles (exact `φ''`, no barrier), projection onto
+/// the box. Returns the iterations when the KKT conditions hold to `tol`, None when it does
+/// not (non-convex curvature, set cycling, iteration limit): the caller falls back to the
+/// interior point.
+fn active_set_newton(
+    ws: &mut Workspace,
+    na: usize,
+    d: usize,
+    inv2w: f64,
+    tol: f64,
+    scale_p: f64,
+    max_it: u32,
+) -> Option<u32> {
+    for it in 0..=max_it {
+        // Evaluate at y: derivatives, reduced gradient z = φ' − aᵀλ, residual r_p.
+        let mut scale_d = 1e-12f64;
+        for k in 0..na {
+            let y = ws.y[k];
+            let (q, lnq, qb1) = q_of_y_full(y, ws.alpha[k], ws.qa[k]);
+            ws.qa[k] = if q > 0.0 { q } else { -1.0 };
+            let (g1, g2) = if q > 0.0 {
+                derivs_logs(q, lnq, qb1, ws.alpha[k], ws.cp[k], ws.pw[k])
+            } else if ws.pw[k] > 1.0 {
+                (0.0, f64::INFINITY)
+            } else {
+                (f64::INFINITY, f64::INFINITY)
+            };
+            ws.g1[k] = g1;
+            ws.g2[k] = g2;
+            ws.yp[k] = ws.alpha[k] + (1.0 - ws.alpha[k]) * BETA * qb1; // Y'(q)
+            let col = &ws.acols[k * d..(k + 1) * d];
+            let (mut at, mut aa) = (0.0, 0.0);
+            for j in 0..d {
+                let t = col[j] * ws.lam[j];
+                at += t;
+                aa += t.abs();
+            }
+            ws.rd[k] = g1 - at;
+            // The muscle's own scale: its stationarity cannot be resolved below the rounding
+            // of its terms, and need not be resolved relative to the group's largest term.
+            ws.dzl[k] = if g1.is_finite() { g1.abs().max(aa) } else { aa };
+            if g1.is_finite() {
+                scale_d = scale_d.max(g1.abs());
+            }
+            scale_d = scale_d.max(at.abs());
+        }
+        for j in 0..d {
+            ws.rp[j] = ws.lam[j] * inv2w - ws.tau[j];
+        }
+        for k in 0..na {
+            let col = &ws.acols[k * d..(k + 1) * d];
+            for j in 0..d {
+                ws.rp[j] += col[j] * ws.y[k];
+            }
+        }
+        let rp_max = ws.rp[..d].iter().fold(0.0f64, |m, r| m.max(r.abs()));
+        // Sets by the projected gradient: at a bound with the multiplier of the right sign.
+        let mut rd_max = 0.0f64;
+        let mut snapped = false;
+        for k in 0..na {
+            let (y, z) = (ws.y[k], ws.rd[k]);
+            // At a bound (or within SNAP of it) with the multiplier of the right sign.
+            let s = if y <= SNAP && z >= 0.0 {
+                0
+            } else if y >= 1.0 - SNAP && z <= 0.0 {
+                2
+            } else {
+                1
+            };
+            if s != 1 && y != (s / 2) as f64 {
+                // Snapped: move to the bound (the residuals follow at the next evaluation).
+                ws.y[k] = (s / 2) as f64;
+                snapped = true;
+            }
+            if s == 1 {
+                rd_max = rd_max.max(z.abs() / ws.dzl[k].max(1e-12 * scale_d));
+            }
+            ws.set[k] = s;
+        }
+        if !(rp_max.is_finite() && rd_max.is_finite()) {
+            return None;
+        }
+        if !snapped && rp_max <= tol * scale_p && rd_max <= tol {
+            return Some(it);
+        }
+        if it == max_it {
+            return None;
+        }
+        // Newton on the free muscles: M = Σ_F a aᵀ/φ'' + I/(2w).
+        for v in ws.chol[..d * d].iter_mut() {
+            *v = 0.0;
+        }
+        for k in 0..na {
+            if ws.set[k] != 1 {
+                ws.dd[k] = f64::INFINITY;
+                ws.h[k] = 0.0;
+                continue;
+            }
+            let g2 = ws.g2[k];
+            if g2.is_nan() || g2 <= 0.0 {
+                return None; // non-convex here: the interior point's safeguards take over
+            }
+            ws.dd[k] = g2;
+            ws.h[k] = ws.rd[k];
+            if !g2.is_finite() {
+                continue;
+            }
+            let inv = 1.0 / g2;
+            let col = &ws.acols[k * d..(k + 1) * d];
+            for i in 0..d {
+                let ci = col[i] * inv;
+                if ci == 0.0 {
+                    continue;
+                }
+                let row = &mut ws.chol[i * d..i * d + i + 1];
+                for (jj, r) in row.iter_mut().enumerate() {
+                    *r += ci * col[jj];
+                }
+            }
+        }
+        for j in 0..d {
+            ws.chol[j * d + j] += inv2w;
+        }
+        if !cholesky(&mut ws.chol[..d * d], d) {
+            return None;
+        }
+        let mut dy = std::mem::take(&mut ws.dy);
+        newton_direction(ws, na, d, &mut dy);
+        for k in 0..na {
+            if ws.set[k] != 1 {
+                continue;
+            }
+            let step = dy[k];
+            let y = ws.y[k];
+            let mut yn = y + step;
+            if y <= 0.0 && (!step.is_finite() || ws.g2[k].is_infinite()) {
+                // Leaving the lower bound where φ'' is infinite (p < 2): restart it inside.
+                yn = 1e-3;
+            }
+            if !yn.is_finite() {
+                ws.dy = dy;
+                return None;
+            }
+            if ws.qa[k] > 0.0 && ws.yp[k] > 0.0 && yn > 0.0 && yn < 1.0 {
+                let qp = ws.qa[k] + (yn - y) / ws.yp[k];
+                if qp > 0.0 && qp <= 1.0 {
+                    ws.qa[k] = qp;
+                }
+            }
+            ws.y[k] = yn.clamp(0.0, 1.0);
+        }
+        for j in 0..d {
+            ws.lam[j] += ws.dlam[j];
+        }
+        ws.dy = dy;
+    }
+    None
+}
+
 /// Returns (iterations, converged); writes q, λ (unscaled), reserve into `sol`.
 pub(super) fn solve(
     pr: &RecruitmentProblem,
@@ -249,6 +413,23 @@ pub(super) fn solve(
     let scale_p = pr.torques.iter().fold(1.0f64, |m, t| m.max(t.abs()));
     let tol = opts.tolerance;
 
+    if warm {
+        // Active-set Newton from the previous frame's solution: on a smooth trajectory the
+        // bound sets rarely change, and it converges in a few Newton steps.
+        for (k, &m) in ws.active.iter().enumerate() {
+            let q = sol.q[m].clamp(0.0, 1.0);
+            let a = ws.alpha[k];
+            ws.y[k] = (a * q + (1.0 - a) * q.powf(BETA)).clamp(0.0, 1.0);
+            ws.qa[k] = if q > 0.0 { q } else { -1.0 };
+        }
+        for j in 0..d {
+            ws.lam[j] = kappa * sol.lambda[j];
+        }
+        if let Some(it) = active_set_newton(ws, na, d, inv2w, tol, scale_p, ASN_ITERATIONS) {
+            write_out(pr, ws, sol, kappa);
+            return (it, true);
+        }
+    }
     // Starting point.
     let delta = if warm { 1e-6 } else { 0.5 };
     for (k, &m) in ws.active.iter().enumerate() {
@@ -411,12 +592,21 @@ pub(super) fn solve(
         ws.dya = dya;
         ws.dy = dy;
     }
+    write_out(pr, ws, sol, kappa);
+    (it, converged)
+}
+
+const ASN_ITERATIONS: u32 = 20;
+/// Distance to a bound below which the active-set Newton puts a muscle on it.
+const SNAP: f64 = 1e-9;
+
+/// q, λ (unscaled) and the reserve `r = λ/(2w)` of the iterate into `sol`.
+fn write_out(pr: &RecruitmentProblem, ws: &Workspace, sol: &mut Solution, kappa: f64) {
     for (k, &m) in ws.active.iter().enumerate() {
         sol.q[m] = q_of_y(ws.y[k], ws.alpha[k], ws.qa[k]);
     }
-    for j in 0..d {
+    for j in 0..pr.n_dof {
         sol.lambda[j] = ws.lam[j] / kappa;
         sol.reserve[j] = sol.lambda[j] / (2.0 * pr.reserve_weight); // r = λ/(2w)
     }
-    (it, converged)
 }

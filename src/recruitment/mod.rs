@@ -47,6 +47,14 @@
 //!   diagonal Hessian `φ''`; the Newton system reduces to a `d×d` Schur complement
 //!   `Σ_m a_m a_mᵀ/D_m + I/(2w)`, factored by a dense Cholesky in the workspace (no
 //!   allocation in the hot loop). `q(y)` by a monotone Newton iteration per muscle.
+//!   Warm-started (the fold's case), it first tries an **active-set Newton** from the
+//!   previous frame's solution: bound sets from the projected gradient (muscles within 1e-9
+//!   of a bound with a multiplier of the right sign sit on it), Newton on the free muscles
+//!   with the exact `φ''` and no barrier, projection onto the box; it stops when the torque
+//!   balance holds to `tol` and every free muscle's stationarity to `tol` of its own terms
+//!   (`|φ' − aᵀλ| ≤ tol·max(|φ'|, Σ|a_j λ_j|)`), which is stricter than the group-relative
+//!   rule of the interior point where a reserve makes `λ` large. It falls back to the warm
+//!   interior point when it meets non-convex curvature or does not converge in 20 steps.
 //!   Non-convex muscles (`p ≤ 1.54`): the Hessian is safeguarded as `max(φ'', 0)` (the barrier
 //!   terms keep `D_m > 0`), so the steps are descent steps for the convexified model; the
 //!   result is a KKT point (checked and reported), not a certified global minimum. Without a
@@ -428,6 +436,8 @@ pub struct Workspace {
     dlam: Vec<f64>,
     rhs: Vec<f64>,
     chol: Vec<f64>,
+    // active-set Newton: 0 lower bound, 1 free, 2 upper bound
+    set: Vec<u8>,
 }
 
 impl Workspace {
@@ -470,6 +480,7 @@ impl Workspace {
             v.resize(d, 0.0);
         }
         self.chol.resize(d * d, 0.0);
+        self.set.resize(n, 1);
         self.active.clear();
         if self.active.capacity() < n {
             self.active.reserve(n);
