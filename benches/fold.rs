@@ -12,6 +12,7 @@ use bodyload::synth::{merged_joints, variant_frame, walking, WalkOptions};
 use bodyload::tension::{TensionOptions, TensionStage};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion};
+use std::time::Instant;
 
 struct Frames {
     model: Model,
@@ -73,6 +74,7 @@ fn frames(variant: &str) -> Frames {
 
 fn bench(c: &mut Criterion) {
     let mass = WalkOptions::default().subject.mass;
+    let mut rates = Vec::new();
     for variant in ["whole-body", "gait"] {
         let f = frames(variant);
         let n = f.times.len();
@@ -109,6 +111,25 @@ fn bench(c: &mut Criterion) {
             )
         });
         g.finish();
+        // One more pass outside criterion, for the solver counters and the same-run figure.
+        let mut stage = stage0.clone();
+        let t0 = Instant::now();
+        for k in 0..n {
+            inverse_dynamics(&f.model, &f.motion[k], &f.external[k], &mut dynf).expect("dynamics");
+            stage.step(f.times[k], &f.poses[k], &dynf).expect("step");
+        }
+        let fps = n as f64 / t0.elapsed().as_secs_f64();
+        rates.push((variant, fps));
+        println!("{variant}: {fps:.0} frames/s (one pass, wall clock)");
+        for gs in stage.summary().groups {
+            println!(
+                "  {}: {:.1} iterations/frame, {} hand-overs to the SQP, {} frames with reserves, {} failures",
+                gs.group, gs.mean_iterations, gs.handovers, gs.frames_with_reserve, gs.failures
+            );
+        }
+    }
+    if let [(_, whole), (_, gait)] = rates[..] {
+        println!("same run: gait / whole-body = {:.2}", gait / whole);
     }
 }
 

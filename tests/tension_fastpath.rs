@@ -32,14 +32,22 @@ fn converged(s: Status) -> bool {
 }
 
 /// Whole-body synthetic walk (1.2 s at 100 Hz). At every frame and group the stage's solution
-/// (warm-started) has the objective `Σ 1/T + w Σ r²` of a cold-started interior-point solve of
+/// (warm-started: active-set Newton, else interior point) meets the relative KKT tolerance
+/// (≤ 1e-6) and has the objective `Σ 1/T + w Σ r²` of a cold-started interior-point solve of
 /// the same problem, and every 4th frame of a cold clarabel SQP solve, to 1e-6 relative: all
 /// stop at a relative KKT residual ≤ 1e-6 of a convex program, so the warm start and the
-/// shortcuts may change the path, not the optimal value. Tensions agree to 2e-2 of the group's
-/// largest tension (floor 1 N), not 1e-6: measured 1.1e-2 with the code before this change as
-/// well — the objective is flat along some directions (reserve-carried DOFs, near-equivalent
-/// muscles), so a KKT residual of 1e-8 pins the value, not every tension. Frames where a solve
-/// did not converge are skipped (counted; fewer than 5 %).
+/// shortcuts may change the path, not the optimal value. On group-frames whose reserve is
+/// below 1e-3 of the torque scale the active states agree to 1e-4 with every reference that
+/// reached a KKT residual ≤ 1e-8 (strictly convex program, unique optimum; measured ~1e-10
+/// against the cold interior point; the SQP stalls at 1e-8–1e-6 on some frames, and there
+/// differs by up to ~1.5e-4). Where a reserve carries
+/// a DOF they need not, and only the tensions are compared, to 2e-2 of the group's largest
+/// (floor 1 N): the reserve's multiplier λ = 2 w r is 10⁴–10⁹ times the muscles' cost
+/// gradients, and the references' stopping rules (KKT relative to the group's largest
+/// multiplier term) then leave the stationarity of muscles with small gradients unresolved —
+/// measured up to 2e-2 in q (1.8e-1 in the gait variant) while the objective, dominated by
+/// w r², agrees to 1e-10. Frames where a solve did not converge are skipped (counted;
+/// fewer than 5 %).
 #[test]
 fn optimised_stage_matches_cold_and_sqp_solves() {
     let m = model("whole-body");
@@ -64,6 +72,7 @@ fn optimised_stage_matches_cold_and_sqp_solves() {
         ..cold_ipm
     };
     let (mut compared, mut skipped, mut worst, mut worst_j) = (0usize, 0usize, 0.0f64, 0.0f64);
+    let (mut worst_q, mut q_compared) = (0.0f64, 0usize);
     for i in 0..truth.n_frames() {
         let (motion, ext) = truth.frame(i);
         inverse_dynamics(&m, motion, ext, &mut dynf).unwrap();
@@ -80,7 +89,20 @@ fn optimised_stage_matches_cold_and_sqp_solves() {
                 skipped += 1;
                 continue;
             }
+            assert!(
+                groups[gi].kkt_residual <= 1e-6,
+                "frame {i} group {gi}: stage KKT residual {:e}",
+                groups[gi].kkt_residual
+            );
             let q_stage: Vec<f64> = members[gi].iter().map(|&mi| q[mi]).collect();
+            let tau_scale = groups[gi]
+                .required
+                .iter()
+                .fold(1.0f64, |a, t| a.max(t.abs()));
+            let small_reserve = groups[gi]
+                .reserve
+                .iter()
+                .all(|r| r.abs() <= 1e-3 * tau_scale);
             let j_stage = objective(&pr, &q_stage, &groups[gi].reserve);
             let mut refs = vec![solve(&pr, &cold_ipm, None, &mut ws).unwrap()];
             if i % 4 == 0 {
@@ -95,6 +117,19 @@ fn optimised_stage_matches_cold_and_sqp_solves() {
                     r.objective,
                     r.solver_used
                 );
+                if small_reserve && r.kkt_residual <= 1e-8 {
+                    let dq = q_stage
+                        .iter()
+                        .zip(&r.q)
+                        .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+                    worst_q = worst_q.max(dq);
+                    q_compared += 1;
+                    assert!(
+                        dq <= 1e-4,
+                        "frame {i} group {gi}: active states differ by {dq:e} ({:?} reference)",
+                        r.solver_used
+                    );
+                }
                 let scale = r.tension.iter().fold(1.0f64, |a, f| a.max(f.abs()));
                 for (local, &mi) in members[gi].iter().enumerate() {
                     let e = (tension[mi] - r.tension[local]).abs() / scale;
@@ -112,6 +147,10 @@ fn optimised_stage_matches_cold_and_sqp_solves() {
             skipped += refs.iter().filter(|r| !converged(r.status)).count();
         }
     }
-    println!("compared {compared} solves, skipped {skipped}, worst objective difference {worst_j:.2e}, worst tension difference {worst:.2e} of the group peak");
+    println!("compared {compared} solves, skipped {skipped}, worst objective difference {worst_j:.2e}, worst tension difference {worst:.2e} of the group peak; {q_compared} without reserves, worst q difference {worst_q:.2e}");
     assert!(compared > 0 && skipped * 20 < compared + skipped);
+    assert!(
+        q_compared * 10 > compared,
+        "too few frames without reserves to compare q"
+    );
 }

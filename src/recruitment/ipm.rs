@@ -198,9 +198,9 @@ fn max_step_y(y: &[f64], dy: &[f64], mut alpha: f64) -> f64 {
 
 /// Active-set Newton from the iterate in `ws.y`, `ws.lam` (scaled): the bound sets from the
 /// projected gradient, Newton on the free muscles (exact `φ''`, no barrier), projection onto
-/// the box. Returns the iterations when the KKT conditions hold to `tol`, None when it does
-/// not (non-convex curvature, set cycling, iteration limit): the caller falls back to the
-/// interior point.
+/// the box. Returns `Ok(iterations)` when the KKT conditions hold to `tol`, `Err(iterations)`
+/// when they do not (set cycling, iteration limit): the caller falls back to the interior
+/// point.
 fn active_set_newton(
     ws: &mut Workspace,
     na: usize,
@@ -209,7 +209,7 @@ fn active_set_newton(
     tol: f64,
     scale_p: f64,
     max_it: u32,
-) -> Option<u32> {
+) -> Result<u32, u32> {
     for it in 0..=max_it {
         // Evaluate at y: derivatives, reduced gradient z = φ' − aᵀλ, residual r_p.
         let mut scale_d = 1e-12f64;
@@ -277,13 +277,13 @@ fn active_set_newton(
             ws.set[k] = s;
         }
         if !(rp_max.is_finite() && rd_max.is_finite()) {
-            return None;
+            return Err(it);
         }
         if !snapped && rp_max <= tol * scale_p && rd_max <= tol {
-            return Some(it);
+            return Ok(it);
         }
         if it == max_it {
-            return None;
+            return Err(it);
         }
         // Newton on the free muscles: M = Σ_F a aᵀ/φ'' + I/(2w).
         for v in ws.chol[..d * d].iter_mut() {
@@ -295,9 +295,11 @@ fn active_set_newton(
                 ws.h[k] = 0.0;
                 continue;
             }
-            let g2 = ws.g2[k];
-            if g2.is_nan() || g2 <= 0.0 {
-                return None; // non-convex here: the interior point's safeguards take over
+            // Non-convex muscles (p ≤ 1.54) can have φ'' < 0: the Newton model takes |φ''|
+            // (a descent model; the stopping rule checks the exact gradient).
+            let g2 = ws.g2[k].abs();
+            if g2.is_nan() || g2 == 0.0 {
+                return Err(it);
             }
             ws.dd[k] = g2;
             ws.h[k] = ws.rd[k];
@@ -321,7 +323,7 @@ fn active_set_newton(
             ws.chol[j * d + j] += inv2w;
         }
         if !cholesky(&mut ws.chol[..d * d], d) {
-            return None;
+            return Err(it);
         }
         let mut dy = std::mem::take(&mut ws.dy);
         newton_direction(ws, na, d, &mut dy);
@@ -332,13 +334,14 @@ fn active_set_newton(
             let step = dy[k];
             let y = ws.y[k];
             let mut yn = y + step;
-            if y <= 0.0 && (!step.is_finite() || ws.g2[k].is_infinite()) {
-                // Leaving the lower bound where φ'' is infinite (p < 2): restart it inside.
-                yn = 1e-3;
+            if y <= 0.0 {
+                // Leaving the lower bound, where φ'' is 0 or ∞: enter at the muscle's own
+                // optimum for the new multipliers, φ'(y) = aᵀλ with φ' ≈ C p q^(p−1)/Y'(0).
+                yn = entry(ws, k, d);
             }
             if !yn.is_finite() {
                 ws.dy = dy;
-                return None;
+                return Err(it);
             }
             if ws.qa[k] > 0.0 && ws.yp[k] > 0.0 && yn > 0.0 && yn < 1.0 {
                 let qp = ws.qa[k] + (yn - y) / ws.yp[k];
@@ -353,7 +356,29 @@ fn active_set_newton(
         }
         ws.dy = dy;
     }
-    None
+    Err(max_it)
+}
+
+/// Where muscle `k` leaves its lower bound: the one-muscle optimum `φ'(y) = aᵀ(λ + Δλ)` of
+/// the small-q expansion `φ'(y) ≈ C p q^(p−1)/α`, clamped to [1e-9, 0.5] (0 when aᵀλ ≤ 0).
+fn entry(ws: &Workspace, k: usize, d: usize) -> f64 {
+    let col = &ws.acols[k * d..(k + 1) * d];
+    let t: f64 = (0..d).map(|j| col[j] * (ws.lam[j] + ws.dlam[j])).sum();
+    if t.is_nan() || t <= 0.0 {
+        return 0.0;
+    }
+    let (a, c, p) = (ws.alpha[k].max(1e-3), ws.cp[k], ws.pw[k]);
+    let q = if p > 1.0 {
+        ((t * a / (c * p)).ln() / (p - 1.0)).exp()
+    } else {
+        0.5
+    };
+    let q = if q.is_finite() {
+        q.clamp(1e-9, 0.5)
+    } else {
+        0.5
+    };
+    ws.alpha[k] * q + (1.0 - ws.alpha[k]) * q.powf(BETA)
 }
 
 /// Returns (iterations, converged); writes q, λ (unscaled), reserve into `sol`.
@@ -413,6 +438,7 @@ pub(super) fn solve(
     let scale_p = pr.torques.iter().fold(1.0f64, |m, t| m.max(t.abs()));
     let tol = opts.tolerance;
 
+    let mut asn_iterations = 0;
     if warm {
         // Active-set Newton from the previous frame's solution: on a smooth trajectory the
         // bound sets rarely change, and it converges in a few Newton steps.
@@ -425,9 +451,12 @@ pub(super) fn solve(
         for j in 0..d {
             ws.lam[j] = kappa * sol.lambda[j];
         }
-        if let Some(it) = active_set_newton(ws, na, d, inv2w, tol, scale_p, ASN_ITERATIONS) {
-            write_out(pr, ws, sol, kappa);
-            return (it, true);
+        match active_set_newton(ws, na, d, inv2w, tol, scale_p, ASN_ITERATIONS) {
+            Ok(it) => {
+                write_out(pr, ws, sol, kappa);
+                return (it, true);
+            }
+            Err(it) => asn_iterations = it,
         }
     }
     // Starting point.
@@ -463,8 +492,10 @@ pub(super) fn solve(
     }
 
     let mut converged = false;
-    let mut it = 0u32;
-    while it < opts.max_iterations {
+    // The failed active-set Newton's steps count with the interior point's.
+    let mut it = asn_iterations;
+    let max_iterations = opts.max_iterations + asn_iterations;
+    while it < max_iterations {
         // Residuals at the current point.
         let mut scale_d = 1e-12f64;
         let mut rd_max = 0.0f64;

@@ -53,8 +53,9 @@
 //!   with the exact `φ''` and no barrier, projection onto the box; it stops when the torque
 //!   balance holds to `tol` and every free muscle's stationarity to `tol` of its own terms
 //!   (`|φ' − aᵀλ| ≤ tol·max(|φ'|, Σ|a_j λ_j|)`), which is stricter than the group-relative
-//!   rule of the interior point where a reserve makes `λ` large. It falls back to the warm
-//!   interior point when it meets non-convex curvature or does not converge in 20 steps.
+//!   rule of the interior point where a reserve makes `λ` large. A muscle leaving its lower
+//!   bound enters at its own small-q optimum; non-convex muscles use `|φ''|`. It falls back
+//!   to the warm interior point when it does not converge in 20 steps.
 //!   Non-convex muscles (`p ≤ 1.54`): the Hessian is safeguarded as `max(φ'', 0)` (the barrier
 //!   terms keep `D_m > 0`), so the steps are descent steps for the convexified model; the
 //!   result is a KKT point (checked and reported), not a certified global minimum. Without a
