@@ -374,3 +374,62 @@ fn warm_start_matches_cold_solve() {
         eprintln!("{solver:?}: iterations warm {it_warm}, cold {it_cold} over 50 frames");
     }
 }
+
+/// Per-muscle stationarity of warm-started solves (the fold's path: active-set Newton from the
+/// previous frame, else interior point) along the smooth trajectory of
+/// `warm_start_matches_cold_solve`, checked independently in q-space with the analytic
+/// gradient of Eq. 21/23, `g'(q) = p (100 q)^p / (b1 q)`, and `F'(q) = a + 1.54 b q^0.54`:
+/// a muscle strictly inside (0, 1) has `|g' − F' (Rᵀλ)_m| ≤ 1e-6` of its own largest term
+/// `max(g', F' Σ_j |R_jm λ_j|)` — not only of the group's largest, which is what
+/// [`kkt_residual`] normalises by; a muscle at 0 has `g' − F' (Rᵀλ)_m ≥ −1e-6` of it, at 1
+/// `≤ 1e-6` of it (within 1e-9 of a bound counts as on it: the interior point approaches the
+/// bounds only asymptotically). Frame 0 is a cold interior-point solve.
+#[test]
+fn warm_solves_are_stationary_per_muscle() {
+    let g0 = random_group(7, 44, 9, (40.0, 80.0), 0.6);
+    let mut ws = Workspace::new();
+    let mut prev = None;
+    let mut worst = 0.0f64;
+    for f in 0..50 {
+        let s = 0.6 + 0.3 * (2.0 * std::f64::consts::PI * f as f64 / 50.0).sin();
+        let torques: Vec<f64> = g0.torques.iter().map(|t| t * s).collect();
+        let pr = RecruitmentProblem {
+            torques: &torques,
+            ..problem(&g0)
+        };
+        let w = solve(&pr, &opts(Solver::InteriorPoint), prev.as_ref(), &mut ws).unwrap();
+        for m in 0..g0.fns.len() {
+            let q = w.q[m];
+            let (b1, b2) = endurance_coeffs(g0.so[m]);
+            let p = -b2;
+            let gp = if q > 0.0 {
+                p * (100.0 * q).powf(p) / (b1 * q)
+            } else {
+                0.0 // p > 1 for R_SO ≥ 40 %
+            };
+            let (mut rl, mut rl_abs) = (0.0, 0.0);
+            for j in 0..g0.d {
+                let t = g0.arms[m * g0.d + j] * w.lambda[j];
+                rl += t;
+                rl_abs += t.abs();
+            }
+            let fp = g0.fns[m].a + 1.54 * g0.fns[m].b * q.powf(0.54);
+            let scale = gp.max(fp * rl_abs).max(1e-300);
+            let s = (gp - fp * rl) / scale;
+            let e = if q <= 1e-9 {
+                (-s).max(0.0)
+            } else if q >= 1.0 - 1e-9 {
+                s.max(0.0)
+            } else {
+                s.abs()
+            };
+            worst = worst.max(e);
+            assert!(
+                e <= 1e-6,
+                "frame {f} muscle {m}: q {q}, per-muscle stationarity {e:e}"
+            );
+        }
+        prev = Some(w);
+    }
+    eprintln!("worst per-muscle stationarity {worst:.1e}");
+}
