@@ -38,9 +38,9 @@ fn converged(s: Status) -> bool {
 /// stop at a relative KKT residual ≤ 1e-6 of a convex program, so the warm start and the
 /// shortcuts may change the path, not the optimal value. On group-frames whose reserve is
 /// below 1e-3 of the torque scale the active states agree to 1e-4 with every reference that
-/// reached a KKT residual ≤ 1e-8 (strictly convex program, unique optimum; measured ~1e-10
-/// against the cold interior point; the SQP stalls at 1e-8–1e-6 on some frames, and there
-/// differs by up to ~1.5e-4). Where a reserve carries
+/// reached a KKT residual ≤ 1e-8 (strictly convex program, unique optimum; measured 2.4e-5,
+/// ~1e-10 against the cold interior point alone; the SQP stalls at 1e-8–1e-6 on some frames,
+/// and there differs by up to ~1.5e-4). Where a reserve carries
 /// a DOF they need not, and only the tensions are compared, to 2e-2 of the group's largest
 /// (floor 1 N): the reserve's multiplier λ = 2 w r is 10⁴–10⁹ times the muscles' cost
 /// gradients, and the references' stopping rules (KKT relative to the group's largest

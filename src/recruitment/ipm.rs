@@ -14,8 +14,9 @@
 //! Stop: `|r_p|∞ ≤ tol·max(|τ|∞, 1)`, `|r_d|∞ ≤ tol·scale`, `μ ≤ 1e-3·tol·scale`.
 //!
 //! Before the warm interior point, [`active_set_newton`] from the previous frame's solution
-//! as it is (module notes of [`super`]); measured on the synthetic walk (whole body, 231
-//! frames) it converges on ~80 % of the group solves and halves the recruitment time.
+//! as it is (module notes of [`super`]). Replaying the group problems of the synthetic walk
+//! (231 frames, whole body and `gait`) it converged on ~93 % of the warm group solves, and the
+//! recruitment took 2.6–2.7× less CPU time than the interior point alone (same run).
 
 use super::{cost_coeffs, RecruitmentProblem, Solution, SolveOptions, Workspace};
 use crate::muscle::FAST_EXPONENT as BETA;
