@@ -1,6 +1,7 @@
 //! Global inverse kinematics of the whole-body model (issue 4, performance): 58 markers (the
-//! synth protocol without its 8 hand markers: the hands are then held by the prior), the
-//! synthetic walk with 2 mm noise, one frame after another on one thread.
+//! synth protocol without its 10 hand markers and without the 20 extra leg, pelvis, arm and
+//! foot markers that give it 88: the hands are then held by the prior), the synthetic walk
+//! with 2 mm noise, one frame after another on one thread.
 //!
 //! Measured: the 100 frames of a 1 s walk solved warm-started (each frame from the previous
 //! ones) — frames/s = 100 / time. Same-run baseline: the same frames solved cold (every frame
@@ -26,12 +27,13 @@ fn bench(c: &mut Criterion) {
         .expect("protocol")
         .bind(&model)
         .expect("bind");
+    // Hand markers, and the redundant ones (names without the side letter).
+    let dropped = [
+        "MC2", "MC5", "HND", "THB", "HNU", "MT2", "MELB", "FRP", "MKNE", "THP", "TRO", "MMAL",
+        "TIP", "TIL", "ILC",
+    ];
     let keep: Vec<usize> = (0..full.len())
-        .filter(|&k| {
-            !full.names[k].contains("MC")
-                && !full.names[k].contains("HND")
-                && !full.names[k].contains("THB")
-        })
+        .filter(|&k| !dropped.iter().any(|d| full.names[k].get(1..) == Some(*d)))
         .collect();
     let set = MarkerSet {
         names: keep.iter().map(|&k| full.names[k].clone()).collect(),

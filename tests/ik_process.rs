@@ -199,17 +199,24 @@ fn noise_free_markers_give_the_pose_results() {
 }
 
 /// 2 mm Gaussian marker noise (σ per coordinate), issue 4's "within 2° and 10 %": the RMS
-/// over frames of every joint-angle component below 2° (observed ≤ 1.22°, mtp_r; the largest
-/// single-frame error, ≈ 2.8° at the toes whose markers span 3 cm, is printed), and the
-/// torques within 10 % of peak: the leg joints (hips, knees, ankles, peaks 82–277 N·m: those
-/// above a quarter of the body's largest peak) of their own peak, every other joint of the
-/// body's largest peak (the thoracolumbar joint, peak 13 N·m, is off by up to 13.5 N·m: the
-/// ground reaction's lever about it moves with the noisy leg and pelvis poses). Frames within
-/// 0.1 s of the ends are left out: there the filter's edge padding turns the noise of the end
-/// samples into accelerations for any noisy input (thoracolumbar up to 92 N·m). The mean
-/// marker RMS lies between √3σ/2 and √3σ (a least-squares fit absorbs part of the noise).
+/// over frames of every joint-angle component below 2° (observed ≤ 1.00°; the largest
+/// single-frame error, ≈ 2.4° at the elbow's axial rotation, is printed), and the torques
+/// within 10 % of peak: the joints whose peak is above a quarter of the body's largest
+/// (hips, knees, ankles, peaks 68–164 N·m, and since the plates moved under each foot the
+/// lumbar joint, 52 N·m) of their own peak, every other joint of the body's largest peak.
+/// Frames within 0.1 s of the ends are left out: there the filter's edge padding turns the
+/// noise of the end samples into accelerations for any noisy input (thoracolumbar up to
+/// 49 N·m). The mean marker RMS lies between √3σ/2 and √3σ (a least-squares fit absorbs part
+/// of the noise).
+///
+/// Observed: lumbar 0.150 of its own peak (worst 6.8 N·m at t ≈ 1.16 s; 0.18 with the
+/// 66-marker protocol). Where it comes from, by noising one segment group at a time (worst
+/// lumbar error inside the cut): thighs 4.2, shanks 3.5, pelvis 2.1, feet and toes 1.7,
+/// lower trunk 0.5, upper trunk 0.1, head and arms 0.3 N·m; the same with calibration off.
+/// So it is the leg poses' noise, differentiated twice after the 6 Hz filter, that the
+/// bottom-up recursion (the root is the upper trunk) carries into the lumbar joint.
 #[test]
-#[ignore = "fails since the synthetic walk's plates moved under each foot (issue 6): angles 1.22° RMS pass, but the lumbar torque error is 0.18 of the body's peak (goal 0.10) — open, issue 4"]
+#[ignore = "fails: lumbar torque error 0.150 of its own 52 N·m peak (goal 0.10): leg pose noise (thighs, shanks) differentiated twice and carried up the legs to the lumbar joint; angles pass (1.00° RMS) — open, issue 4"]
 fn two_mm_noise_stays_within_two_degrees_and_ten_percent() {
     let dir = tempfile::tempdir().expect("tmp");
     let input = recording(dir.path(), 0.002, 7);

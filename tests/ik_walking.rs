@@ -96,11 +96,15 @@ fn noise_free_walk_recovers_truth() {
 }
 
 /// 2 mm Gaussian marker noise (σ per coordinate): the joint-angle error is the noise mapped
-/// through the segment geometry (≈ σ / marker spread ≈ 1–2° for the hands, less elsewhere);
-/// issue 4 asks for "within 2°", checked as the RMS over frames of every joint-angle
-/// component; the largest single-frame error is printed.
+/// through the segment geometry (≈ σ / marker spread: 2–2.3° for the axial rotations of
+/// hands, forearms and toes, less elsewhere); issue 4 asks for "within 2°", checked as the
+/// RMS over frames of every joint-angle component; the largest single-frame error is printed.
+/// Observed 2.30° (wrist_l rotation) with the 88-marker protocol, 2.73° (mtp_r flexion) with
+/// the 66 before; the per-frame fit is at its information limit
+/// (`noisy_ik_is_the_linearised_least_squares_optimum`: bound 2.18° there), so passing needs
+/// temporal information or lower noise, not a better solver.
 #[test]
-#[ignore = "fails: 2.73° RMS at mtp_r flexion (toes 7.5 cm long); needs a wider toe/hand marker spread or a prior — open"]
+#[ignore = "fails: 2.30° RMS at wrist_l axial rotation; the Cramér–Rao bound of per-frame fitting with these markers is 2.18° there (2.12° toes rotation, 2.04° elbow rotation) — open"]
 fn noisy_walk_within_two_degrees() {
     let (m, set, truth) = setup(2.0);
     let track = walking_marker_track(&set, &truth, 0.002, 7).expect("markers");
@@ -142,8 +146,13 @@ fn noisy_walk_within_two_degrees() {
 /// A 0.5 s gap in any one marker (2 mm noise, the same noise with and without the gap): the
 /// segment keeps ≥ 2 markers plus its joint centre, so it stays determined; the joint angles
 /// in the gap change by < 1° (issue 4). The segment is flagged while the gap lasts.
+/// Observed 6.0° (RT5, 88 markers; 9.98° at LT5 with the 66 before). With noise, the change
+/// is the dropped marker's share of the noise, σ·√diag(H₋ₖ⁻¹ − H⁻¹) per frame: 1–5° for most
+/// markers of the 66-marker set (computed like the bound in
+/// `noisy_ik_is_the_linearised_least_squares_optimum`), so the worst of 51 frames stays above
+/// 1° for any per-frame fit; noise-free the change is round-off.
 #[test]
-#[ignore = "fails: 9.98° at the toes when LT5 is dropped (2 markers + MTP nearly collinear) — open"]
+#[ignore = "fails: 6.0° at the toes when RT5 is dropped; with 2 mm noise a gap moves per-frame fits by the dropped marker's noise share (1–5° standard deviation for most markers) — open"]
 fn one_marker_gap_changes_angles_less_than_one_degree() {
     let (m, set, truth) = setup(1.2);
     let track = walking_marker_track(&set, &truth, 0.002, 11).expect("markers");
@@ -179,4 +188,105 @@ fn one_marker_gap_changes_angles_less_than_one_degree() {
         worst.0, worst.1
     );
     assert!(worst.0 < 1.0, "{worst:?}");
+}
+
+/// Linearised least squares (the Cramér–Rao bound of per-frame marker fitting): at the
+/// truth, a marker displacement n moves the least-squares optimum by δ̂ = (JᵀWJ)⁻¹JᵀW·n,
+/// with J the marker Jacobian over the root (translation, rotation) and each joint's
+/// rotation increment in its parent frame (`q ← exp(δ)·q`, so δ_y is exactly the Cardan
+/// flexion increment); its covariance is σ²(JᵀWJ)⁻¹ for i.i.d. noise σ. J here is an
+/// independent central finite difference (h = 1e-6) of the public forward kinematics.
+/// Checks, with 2 mm noise: the IK's joint-rotation errors log(q_ik·q_true⁻¹) equal δ̂
+/// (RMS of the difference over every joint component ≤ 10 % of the RMS of δ̂: the solver
+/// reaches the optimum, what is left is second order in the noise), so the IK is at the
+/// information limit of the marker set. Prints the bound σ·√diag((JᵀWJ)⁻¹) of the worst
+/// angles: where it exceeds 2° (the axial rotations of toes, hand and forearm), no per-frame
+/// estimator from these markers can meet `noisy_walk_within_two_degrees`.
+#[test]
+fn noisy_ik_is_the_linearised_least_squares_optimum() {
+    use bodyload::kinematics::{forward_kinematics, joint_rotations};
+    use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
+    let (m, set, truth) = setup(1.0);
+    let sigma = 0.002;
+    let noisy = walking_marker_track(&set, &truth, sigma, 7).expect("markers");
+    let (poses, _) = ik_pose_track_with_set(&m, &set, &noisy, &IkOptions::default()).expect("ik");
+    let (nj, nm) = (m.joints.len(), set.len());
+    let n = 6 + 3 * nj;
+    let (mut ss_diff, mut ss_lin) = (0.0, 0.0);
+    let mut bound = vec![0.0f64; 3 * nj];
+    for f in (0..truth.n_frames()).step_by(5) {
+        let tp = truth_poses(&truth, f);
+        let q = joint_rotations(&m, &tp);
+        let markers = |x: &[f64]| -> Vec<Vector3<f64>> {
+            let root = Isometry3::from_parts(
+                Translation3::from(tp[0].translation.vector + Vector3::new(x[0], x[1], x[2])),
+                UnitQuaternion::from_scaled_axis(Vector3::new(x[3], x[4], x[5])) * tp[0].rotation,
+            );
+            let qq: Vec<_> = (0..nj)
+                .map(|j| {
+                    UnitQuaternion::from_scaled_axis(Vector3::new(
+                        x[6 + 3 * j],
+                        x[7 + 3 * j],
+                        x[8 + 3 * j],
+                    )) * q[j]
+                })
+                .collect();
+            let p = forward_kinematics(&m, &root, &qq);
+            (0..nm)
+                .map(|k| {
+                    p[set.segment[k]]
+                        .transform_point(&set.offset[k].into())
+                        .coords
+                })
+                .collect()
+        };
+        let mut jac = DMatrix::zeros(3 * nm, n);
+        let h = 1e-6;
+        for i in 0..n {
+            let (mut xp, mut xm) = (vec![0.0; n], vec![0.0; n]);
+            xp[i] = h;
+            xm[i] = -h;
+            let (a, b) = (markers(&xp), markers(&xm));
+            for k in 0..nm {
+                for c in 0..3 {
+                    jac[(3 * k + c, i)] = (a[k][c] - b[k][c]) / (2.0 * h) * set.weight[k].sqrt();
+                }
+            }
+        }
+        let exact = markers(&vec![0.0; n]);
+        let mut noise = DVector::zeros(3 * nm);
+        for k in 0..nm {
+            for c in 0..3 {
+                noise[3 * k + c] =
+                    (noisy.positions[f * nm + k][c] - exact[k][c]) * set.weight[k].sqrt();
+            }
+        }
+        let hinv = (jac.transpose() * &jac).try_inverse().expect("observable");
+        let lin = &hinv * (jac.transpose() * noise);
+        let qi = joint_rotations(&m, &poses_of(&poses, f));
+        for j in 0..nj {
+            let e = (qi[j] * q[j].inverse()).scaled_axis();
+            for c in 0..3 {
+                ss_diff += (e[c] - lin[6 + 3 * j + c]).powi(2);
+                ss_lin += lin[6 + 3 * j + c].powi(2);
+                let i = 6 + 3 * j + c;
+                bound[3 * j + c] = bound[3 * j + c].max(sigma * hinv[(i, i)].sqrt());
+            }
+        }
+    }
+    let ratio = (ss_diff / ss_lin).sqrt();
+    let mut worst: Vec<(f64, String)> = bound
+        .iter()
+        .enumerate()
+        .map(|(i, b)| {
+            let axis = ["adduction (x)", "flexion (y)", "rotation (z)"][i % 3];
+            (b.to_degrees(), format!("{} {axis}", m.joints[i / 3].name))
+        })
+        .collect();
+    worst.sort_by(|a, b| b.0.total_cmp(&a.0));
+    println!("IK error vs linearised optimum: RMS difference {ratio:.3} of RMS δ̂");
+    for (b, name) in &worst[..8] {
+        println!("Cramér–Rao bound σ·√diag(H⁻¹): {b:.2}° {name}");
+    }
+    assert!(ratio < 0.1, "{ratio}");
 }

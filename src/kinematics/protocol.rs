@@ -311,11 +311,11 @@ impl Protocol {
 mod tests {
     use super::*;
 
-    /// The embedded protocol parses: 66 markers, unique names (checked by the parser).
+    /// The embedded protocol parses: 88 markers, unique names (checked by the parser).
     #[test]
     fn synth_protocol_parses() {
         let p = synth_protocol().expect("parses");
-        assert_eq!(p.markers.len(), 66);
+        assert_eq!(p.markers.len(), 88);
         assert_eq!(p.name, "synth");
     }
 
