@@ -7,6 +7,9 @@
 //! (PROVENANCE.md); 1.80 m = the static trial's Top.Head marker (median height 1.8145 m) less
 //! ~1.5 cm for the marker on the scalp; sex male (gait2392's subject). The reference folder
 //! is read from `../shared/reference/`; without it the test says so and returns.
+//!
+//! Also the Plug-in Gait walk `recordings/c3d/gait-pig.c3d` end to end: why its root
+//! residual reaches 1.3 body weights (the floor contacts that no plate measures).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -124,4 +127,105 @@ fn opensim_walk_moments_are_physiological() {
     assert!((0.3..=1.5).contains(&hip_ext), "hip ext {hip_ext}");
     assert!((0.2..=1.2).contains(&hip_flex), "hip flex {hip_flex}");
     assert!(k.mean_rms < 0.025, "marker RMS {}", k.mean_rms);
+}
+
+const C3D: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../shared/reference/recordings/c3d/gait-pig.c3d"
+);
+
+/// Mass for gait-pig.c3d, which carries none: the mass at which the mean vertical root
+/// residual over the plate-supported frames (34–69) vanishes — processed at 62, 65 and 68 kg
+/// it was −0.024, +0.021 and +0.062 body weights, zero at ≈ 63.6 kg.
+const PIG_MASS: f64 = 64.0;
+
+/// gait-pig.c3d (Vicon 370, Plug-in Gait markers, 2 plates struck once each) end to end:
+/// import, calibrate on its first 0.5 s, IK with the embedded Plug-in Gait protocol
+/// (auto-detected), dynamics. The root residual is the part of the ground reaction the plates
+/// do not measure (Newton: residual = m·(a_com − g) − ΣF_plates): in the 2.8 s trial the
+/// subject takes about five steps, two of them on the plates, so in every frame where no
+/// plate is loaded the floor carries the body unmeasured and the residual is ≈ 1 body weight
+/// (the vertical acceleration of walking's centre of mass stays within ±0.4 g: checked
+/// ≥ 0.6 BW; observed 0.75–1.32 BW, the largest residual of the run). Where a plate carries
+/// at least half the body weight the median residual is < 0.2 BW (observed 0.084 BW; up to
+/// 0.57 BW in the transitions, when the other foot is already on the floor). Marker fit: mean
+/// RMS < 10 mm (observed 7.6 mm).
+#[test]
+fn gait_pig_residual_is_the_floor_contact_the_plates_do_not_see() {
+    if !Path::new(C3D).is_file() {
+        println!("skipped: ../shared/reference not found");
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tmp");
+    let input = dir.path().join("pig.mcap");
+    let mut rec = import_any(&[PathBuf::from(C3D)], &ImportOptions::default()).expect("imports");
+    rec.subject = Some(Subject {
+        stature: 1.75,
+        mass: PIG_MASS,
+        sex: Sex::Male,
+    });
+    let extra: Vec<(String, BTreeMap<String, String>)> = rec
+        .metadata
+        .iter()
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
+    bodyload::io::write_recording(&input, &rec, &extra).expect("writes");
+    let out = dir.path().join("out.mcap");
+    let s = process(&input, &out, &ProcessOptions::default(), &[], &NoProgress).expect("runs");
+    let k = s.kinematics.as_ref().expect("kinematics from markers");
+    assert_eq!(k.protocol, "plug-in-gait", "auto-detected");
+    let residual = series(&out, "/quality/dynamics", &["residual", "force_bw"]);
+    // Total vertical plate force per frame, in body weights.
+    let bytes = std::fs::read(&out).expect("reads");
+    let mut support = Vec::new();
+    for m in mcap::MessageStream::new(&bytes).expect("mcap") {
+        let m = m.expect("message");
+        if m.channel.topic != "/plates/load" {
+            continue;
+        }
+        let v: serde_json::Value = serde_json::from_slice(&m.data).expect("json");
+        let fz: f64 = v
+            .as_object()
+            .expect("plates")
+            .values()
+            .filter(|p| p["loaded"].as_bool() == Some(true))
+            .map(|p| p["force"]["z"].as_f64().unwrap_or(f64::NAN))
+            .sum();
+        support.push(fz / (PIG_MASS * 9.80665));
+    }
+    assert_eq!(residual.len(), support.len(), "one residual per frame");
+    let off: Vec<f64> = residual
+        .iter()
+        .zip(&support)
+        .filter(|(_, &f)| f == 0.0)
+        .map(|(r, _)| *r)
+        .collect();
+    let mut on: Vec<f64> = residual
+        .iter()
+        .zip(&support)
+        .filter(|(_, &f)| f >= 0.5)
+        .map(|(r, _)| *r)
+        .collect();
+    on.sort_by(f64::total_cmp);
+    let min_off = off.iter().copied().fold(f64::INFINITY, f64::min);
+    let median_on = on[on.len() / 2];
+    println!(
+        "gait-pig ({PIG_MASS} kg): {} frames without plate load, residual ≥ {min_off:.2} BW; \
+         {} frames with ≥ 0.5 BW on the plates, median residual {median_on:.3} BW (max {:.2}); \
+         largest {:.2} BW; marker RMS mean {:.1} mm",
+        off.len(),
+        on.len(),
+        on[on.len() - 1],
+        s.max_residual_force_bw.unwrap_or(f64::NAN),
+        k.mean_rms * 1e3
+    );
+    assert!(
+        off.len() > 40 && on.len() > 20,
+        "{} / {}",
+        off.len(),
+        on.len()
+    );
+    assert!(min_off >= 0.6, "{min_off}");
+    assert!(median_on < 0.2, "{median_on}");
+    assert!(k.mean_rms < 0.010, "marker RMS {}", k.mean_rms);
 }
