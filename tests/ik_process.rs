@@ -198,16 +198,50 @@ fn noise_free_markers_give_the_pose_results() {
     assert!(et < 0.01, "{et} of peak at {jt}");
 }
 
-/// 2 mm Gaussian marker noise (σ per coordinate), issue 4's "within 2° and 10 %": the RMS
-/// over frames of every joint-angle component below 2° (observed ≤ 1.00°; the largest
-/// single-frame error, ≈ 2.4° at the elbow's axial rotation, is printed), and the torques
+/// Both runs of the 2 mm noise case: the input with recorded poses and with markers only.
+fn noisy_runs(dir: &Path) -> (PathBuf, PathBuf, Summary) {
+    let input = recording(dir, 0.002, 7);
+    let (po, mo) = (dir.join("poses.mcap"), dir.join("markers.mcap"));
+    run(&input, &po, "poses");
+    let s = run(&input, &mo, "markers");
+    (po, mo, s)
+}
+
+/// 2 mm Gaussian marker noise (σ per coordinate), the angle half of issue 4's "within 2° and
+/// 10 %": through `process` (IK, then the 6 Hz zero-lag filter of the poses) the RMS over
+/// frames of every joint-angle component stays below 2° (observed ≤ 1.00°; the largest
+/// single-frame error, ≈ 2.4° at the elbow's axial rotation, is printed). The mean marker RMS
+/// lies between √3σ/2 and √3σ (a least-squares fit absorbs part of the noise).
+#[test]
+fn two_mm_noise_keeps_joint_angles_within_two_degrees() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let (po, mo, s) = noisy_runs(dir.path());
+    let k = s.kinematics.as_ref().expect("kinematics ran");
+    let rms = angle_rms(&channel(&po, "/joint/angle"), &channel(&mo, "/joint/angle"));
+    let ((ea, ja), _) = compare(&po, &mo, 10, 0.25);
+    let (worst_rms, worst_joint) = rms
+        .iter()
+        .map(|(j, r)| (r.to_degrees(), j.clone()))
+        .fold((0.0, String::new()), |a, b| if b.0 > a.0 { b } else { a });
+    println!(
+        "2 mm noise: worst angle RMS {worst_rms:.3}° ({worst_joint}); worst single angle {ea:.3}° ({ja}); marker RMS mean {:.2} mm",
+        k.mean_rms * 1e3
+    );
+    assert!(worst_rms < 2.0, "angle RMS {worst_rms}° at {worst_joint}");
+    assert!(
+        k.mean_rms > 0.0017 && k.mean_rms < 0.0035,
+        "mean RMS {}",
+        k.mean_rms
+    );
+}
+
+/// 2 mm Gaussian marker noise, the torque half of issue 4's "within 2° and 10 %": the torques
 /// within 10 % of peak: the joints whose peak is above a quarter of the body's largest
 /// (hips, knees, ankles, peaks 68–164 N·m, and since the plates moved under each foot the
 /// lumbar joint, 52 N·m) of their own peak, every other joint of the body's largest peak.
 /// Frames within 0.1 s of the ends are left out: there the filter's edge padding turns the
 /// noise of the end samples into accelerations for any noisy input (thoracolumbar up to
-/// 49 N·m). The mean marker RMS lies between √3σ/2 and √3σ (a least-squares fit absorbs part
-/// of the noise).
+/// 49 N·m).
 ///
 /// Observed: lumbar 0.150 of its own peak (worst 6.8 N·m at t ≈ 1.16 s; 0.18 with the
 /// 66-marker protocol). Where it comes from, by noising one segment group at a time (worst
@@ -216,17 +250,10 @@ fn noise_free_markers_give_the_pose_results() {
 /// So it is the leg poses' noise, differentiated twice after the 6 Hz filter, that the
 /// bottom-up recursion (the root is the upper trunk) carries into the lumbar joint.
 #[test]
-#[ignore = "fails: lumbar torque error 0.150 of its own 52 N·m peak (goal 0.10): leg pose noise (thighs, shanks) differentiated twice and carried up the legs to the lumbar joint; angles pass (1.00° RMS) — open, issue 4"]
-fn two_mm_noise_stays_within_two_degrees_and_ten_percent() {
+#[ignore = "fails: lumbar torque error 0.150 of its own 52 N·m peak (goal 0.10): leg pose noise (thighs, shanks) differentiated twice and carried up the legs to the lumbar joint — open, issue 4"]
+fn two_mm_noise_keeps_joint_torques_within_ten_percent() {
     let dir = tempfile::tempdir().expect("tmp");
-    let input = recording(dir.path(), 0.002, 7);
-    let (po, mo) = (
-        dir.path().join("poses.mcap"),
-        dir.path().join("markers.mcap"),
-    );
-    run(&input, &po, "poses");
-    let s = run(&input, &mo, "markers");
-    let k = s.kinematics.as_ref().expect("kinematics ran");
+    let (po, mo, _) = noisy_runs(dir.path());
     let torque = joint_errors(
         &channel(&po, "/joint/torque"),
         &channel(&mo, "/joint/torque"),
@@ -234,24 +261,9 @@ fn two_mm_noise_stays_within_two_degrees_and_ten_percent() {
     for (j, (p, e)) in &torque {
         println!("torque {j}: peak {p:.2} N·m, worst error {e:.3} N·m");
     }
-    let rms = angle_rms(&channel(&po, "/joint/angle"), &channel(&mo, "/joint/angle"));
-    for (j, r) in &rms {
-        println!("angle {j}: RMS error {:.3}°", r.to_degrees());
-    }
-    let ((ea, ja), (et, jt)) = compare(&po, &mo, 10, 0.25);
-    let worst_rms = rms.values().copied().fold(0.0, f64::max).to_degrees();
-    println!(
-        "2 mm noise: worst angle RMS {worst_rms:.3}°; worst angle {ea:.3}° ({ja}), worst torque {:.3} of peak ({jt}), marker RMS mean {:.2} mm",
-        et,
-        k.mean_rms * 1e3
-    );
-    assert!(worst_rms < 2.0, "angle RMS {worst_rms}°");
+    let (_, (et, jt)) = compare(&po, &mo, 10, 0.25);
+    println!("2 mm noise: worst torque {et:.3} of peak ({jt})");
     assert!(et < 0.10, "{et} of peak at {jt}");
-    assert!(
-        k.mean_rms > 0.0017 && k.mean_rms < 0.0035,
-        "mean RMS {}",
-        k.mean_rms
-    );
 }
 
 /// A saved calibration reproduces the run: `--save-subject` then `--subject` give identical

@@ -143,19 +143,13 @@ fn noisy_walk_within_two_degrees() {
     assert!(mean_rms < 0.0035 && mean_rms > 0.0017, "{mean_rms}");
 }
 
-/// A 0.5 s gap in any one marker (2 mm noise, the same noise with and without the gap): the
-/// segment keeps ≥ 2 markers plus its joint centre, so it stays determined; the joint angles
-/// in the gap change by < 1° (issue 4). The segment is flagged while the gap lasts.
-/// Observed 6.0° (RT5, 88 markers; 9.98° at LT5 with the 66 before). With noise, the change
-/// is the dropped marker's share of the noise, σ·√diag(H₋ₖ⁻¹ − H⁻¹) per frame: 1–5° for most
-/// markers of the 66-marker set (computed like the bound in
-/// `noisy_ik_is_the_linearised_least_squares_optimum`), so the worst of 51 frames stays above
-/// 1° for any per-frame fit; noise-free the change is round-off.
-#[test]
-#[ignore = "fails: 6.0° at the toes when RT5 is dropped; with 2 mm noise a gap moves per-frame fits by the dropped marker's noise share (1–5° standard deviation for most markers) — open"]
-fn one_marker_gap_changes_angles_less_than_one_degree() {
+/// The largest joint-angle change (degrees, and the marker) over the frames of a 0.5 s gap
+/// (0.4–0.9 s) when each marker in turn is dropped, with marker noise `noise` (m, σ per
+/// coordinate; the same noise with and without the gap). Also checks that a segment is
+/// flagged exactly while fewer than 3 of its markers remain.
+fn worst_gap_change(noise: f64) -> (f64, String) {
     let (m, set, truth) = setup(1.2);
-    let track = walking_marker_track(&set, &truth, 0.002, 11).expect("markers");
+    let track = walking_marker_track(&set, &truth, noise, 11).expect("markers");
     let opts = IkOptions::default();
     let (base, _) = ik_pose_track_with_set(&m, &set, &track, &opts).expect("ik");
     let (g0, g1) = (40, 90); // 0.4 … 0.9 s at 100 Hz: 0.5 s
@@ -183,6 +177,35 @@ fn one_marker_gap_changes_angles_less_than_one_degree() {
             }
         }
     }
+    worst
+}
+
+/// A 0.5 s gap in any one marker, noise-free (issue 4's "dropping any one marker for 0.5 s
+/// changes the joint angles by less than 1° there"): every segment keeps ≥ 2 markers plus its
+/// joint centre, so it stays determined and the fit is the same pose; observed: round-off.
+/// A segment left under-determined by a gap would drift by degrees here.
+#[test]
+fn one_marker_gap_noise_free_changes_angles_less_than_one_degree() {
+    let worst = worst_gap_change(0.0);
+    println!(
+        "gap, noise-free: worst joint-angle change {:.3e}° (marker {})",
+        worst.0, worst.1
+    );
+    assert!(worst.0 < 1.0, "{worst:?}");
+}
+
+/// A 0.5 s gap in any one marker (2 mm noise, the same noise with and without the gap): the
+/// segment keeps ≥ 2 markers plus its joint centre, so it stays determined; the joint angles
+/// in the gap change by < 1° (issue 4). The segment is flagged while the gap lasts.
+/// Observed 6.0° (RT5, 88 markers; 9.98° at LT5 with the 66 before). With noise, the change
+/// is the dropped marker's share of the noise, σ·√diag(H₋ₖ⁻¹ − H⁻¹) per frame: 1–5° for most
+/// markers of the 66-marker set (computed like the bound in
+/// `noisy_ik_is_the_linearised_least_squares_optimum`), so the worst of 51 frames stays above
+/// 1° for any per-frame fit; noise-free the change is round-off.
+#[test]
+#[ignore = "fails: 6.0° at the toes when RT5 is dropped; with 2 mm noise a gap moves per-frame fits by the dropped marker's noise share (1–5° standard deviation for most markers) — open"]
+fn one_marker_gap_changes_angles_less_than_one_degree() {
+    let worst = worst_gap_change(0.002);
     println!(
         "gap: worst joint-angle change {:.3}° (marker {})",
         worst.0, worst.1
