@@ -28,8 +28,7 @@ const EXIT_INTERRUPTED: u8 = 130;
     version,
     about = "Internal loads of the human body from motion-capture recordings",
     long_about = "bodyload computes the internal loads of the human body — joint reaction forces \
-and torques, muscle lengths and lever arms, and (with --recruitment on, still being validated) \
-muscle tensions and metabolic energy — from motion-capture \
+and torques, muscle lengths and lever arms, muscle tensions and metabolic energy — from motion-capture \
 recordings in MCAP (optical markers and force plates), after a published whole-body \
 musculoskeletal model (19 segments, ball joints, 156 Hill-type muscles).\n\n\
 Exit codes: 0 success; 1 the job ran and the answer is \"no\" (diff found differences, a batch \
@@ -199,8 +198,8 @@ struct ProcessArgs {
     plate_threshold: f64,
     /// Muscle tensions and energy (Eq. 10–32): `on` adds the muscle stage to the fold
     /// (tensions, active states, lengths, energy, recruitment quality); `off` keeps the cheaper
-    /// inverse-dynamics-only run. Off by default while the stage's known issues are open.
-    #[arg(long, value_name = "on|off", default_value = "off", value_parser = ["on", "off"])]
+    /// inverse-dynamics-only run.
+    #[arg(long, value_name = "on|off", default_value = "on", value_parser = ["on", "off"])]
     recruitment: String,
     /// Which joint axes the muscles balance: `anatomical` (default) leaves knee ab-adduction
     /// and rotation and ankle axial rotation to the joint's contact and ligaments; `ball` makes

@@ -61,8 +61,8 @@ pub struct ProcessOptions {
     pub plate_threshold: f64,
     /// Write muscle lengths and lever arms per frame.
     pub geometry: bool,
-    /// Solve muscle tensions and energy (the muscle stage of the fold) — off by default while
-    /// its known issues are open (see the README).
+    /// Solve muscle tensions and energy (the muscle stage of the fold; default on, `false` =
+    /// the cheaper inverse-dynamics-only run).
     pub recruitment: bool,
     /// Options of the muscle stage.
     pub tension: crate::tension::TensionOptions,
@@ -87,7 +87,7 @@ impl Default for ProcessOptions {
             sex: None,
             plate_threshold: 20.0,
             geometry: false,
-            recruitment: false,
+            recruitment: true,
             tension: crate::tension::TensionOptions::default(),
             cameras: None,
             scene: true,

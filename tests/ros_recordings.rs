@@ -121,11 +121,16 @@ fn process_gives_the_same_derived_channels() {
         let sub = dir.path().join(name);
         make_ros(&orig, &sub);
         let ref_out = dir.path().join(format!("{name}.out.mcap"));
+        // Without the muscle stage: a 1-ulp marker difference (the vicon mm round trip) moves
+        // a warm-started solve by one iteration and its tensions by ~1e-9 of their size, which
+        // says nothing about the decoding checked here.
         let o = bodyload(&[
             "process",
             orig.to_str().unwrap(),
             "-o",
             ref_out.to_str().unwrap(),
+            "--recruitment",
+            "off",
         ]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         for f in ROS_FILES {
@@ -136,6 +141,8 @@ fn process_gives_the_same_derived_channels() {
                 input.to_str().unwrap(),
                 "-o",
                 out.to_str().unwrap(),
+                "--recruitment",
+                "off",
             ]);
             assert!(
                 o.status.success(),
