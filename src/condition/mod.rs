@@ -46,7 +46,9 @@ pub mod poses;
 pub mod resample;
 pub mod spline;
 
-use std::path::PathBuf;
+use std::collections::BTreeMap;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
@@ -196,7 +198,7 @@ const MAX_CLOCK: usize = 200_000_000;
 /// Relative interval deviation above which irregular sampling is warned about.
 const JITTER_WARN: f64 = 0.25;
 
-/// The analysis clock.
+/// The analysis clock, or the part of it a window conditions: global instants `k0..k0 + len`.
 struct Clock {
     times: Vec<f64>,
     rate: f64,
@@ -208,10 +210,222 @@ struct Native<'a> {
     times: &'a [f64],
     /// Mean rate, Hz (the filter's rate).
     rate: f64,
-    /// The uniform grid at the mean rate, when the samples are irregular.
+    /// The uniform grid at the mean rate, when the samples are irregular (the part of the
+    /// whole channel's grid that covers `times`).
     grid: Option<Vec<f64>>,
-    /// `Some(off)` when native sample `i` sits on clock instant `i − off`.
-    clock_offset: Option<usize>,
+    /// `Some(off)` when native sample `i` (of `times`) sits on clock instant `i − off` (of the
+    /// clock given); negative when a window's first sample precedes its clock.
+    clock_offset: Option<isize>,
+}
+
+/// Sample times of a whole channel, for [`plan`]: a slice in memory, or a compact index built
+/// by a streaming pass over a file ([`crate::io::window`]). Iterated a few times, never
+/// stored whole.
+pub trait SampleTimes {
+    /// Number of samples.
+    fn count(&self) -> usize;
+    /// The times, s, in order.
+    fn each(&self) -> Box<dyn Iterator<Item = f64> + '_>;
+}
+
+impl SampleTimes for [f64] {
+    fn count(&self) -> usize {
+        self.len()
+    }
+    fn each(&self) -> Box<dyn Iterator<Item = f64> + '_> {
+        Box::new(self.iter().copied())
+    }
+}
+
+impl SampleTimes for Vec<f64> {
+    fn count(&self) -> usize {
+        self.len()
+    }
+    fn each(&self) -> Box<dyn Iterator<Item = f64> + '_> {
+        Box::new(self.iter().copied())
+    }
+}
+
+/// What the whole-signal pass knows of one channel's sampling, and a window must reuse so
+/// that its filter rate, resampling grid and clock alignment are the whole channel's.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChannelPlan {
+    /// Topic.
+    pub topic: String,
+    /// Samples in the whole channel.
+    pub n: usize,
+    /// First sample time, s.
+    pub first: f64,
+    /// Last sample time, s.
+    pub last: f64,
+    /// Mean sample interval `(last − first) / (n − 1)`, s.
+    pub dt: f64,
+    /// Whether the samples deviate from the uniform grid `first + i·dt` by more than 10⁻⁶ of
+    /// an interval (they are then resampled onto it before filtering).
+    pub irregular: bool,
+    /// `Some(off)` when sample `i` sits on global clock instant `i − off`.
+    pub clock_offset: Option<usize>,
+}
+
+/// Whole-signal facts [`condition_window`] needs: the analysis clock and each channel's
+/// sampling. Built by [`plan`] from every sample time (not the values), so a streaming first
+/// pass can build it for a file too long to hold.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClockPlan {
+    /// Analysis rate, Hz.
+    pub rate: f64,
+    /// First clock instant, s.
+    pub t_start: f64,
+    /// Clock instants.
+    pub n: usize,
+    /// The marker channel's sampling.
+    pub markers: Option<ChannelPlan>,
+    /// Each plate track's sampling (recording order).
+    pub plates: Vec<ChannelPlan>,
+    /// The pose channel's sampling.
+    pub poses: Option<ChannelPlan>,
+    /// Whole-signal warnings (irregular sampling, cutoffs near Nyquist).
+    pub warnings: Vec<Warning>,
+}
+
+impl ClockPlan {
+    /// Time of global clock instant `k`, s (the one formula every pass uses).
+    pub fn time(&self, k: usize) -> f64 {
+        self.t_start + k as f64 / self.rate
+    }
+
+    /// The overlap, s, each side of a window that makes its inner part equal to the
+    /// whole-signal pass to round-off. Per channel, the sum of:
+    /// * the filter transient: a window's slice starts (and its backward pass ends) at a cut,
+    ///   whose error decays as the section's pole radius `r` to the power of the distance;
+    ///   `settling_samples` is where `r^n = 10⁻³`, so 6× that is `r^n = 10⁻¹⁸` (below f64
+    ///   round-off of the signal), plus 10 samples for the `n·r^n` envelope of the section;
+    /// * the not-a-knot splines (gap fill, irregular grid, clock resampling): the influence of a
+    ///   cut end decays by `2 − √3 ≈ 0.268` per knot, below 10⁻¹⁸ after 32 knots — 40 taken;
+    /// * for markers, the longest filled gap plus its 4-sample spline context and 2 more;
+    /// * 4 clock samples for the central-difference stencils (velocity and acceleration).
+    ///
+    /// Errors as [`condition`] for a cutoff the channel's rate cannot carry.
+    pub fn overlap(&self, opts: &ConditionOptions) -> Result<f64> {
+        let mut worst: f64 = 0.0;
+        let chans = self
+            .markers
+            .iter()
+            .map(|c| (c, opts.marker_cutoff, true))
+            .chain(
+                self.plates
+                    .iter()
+                    .map(|c| (c, opts.effective_plate_cutoff(), false)),
+            )
+            .chain(
+                self.poses
+                    .iter()
+                    .map(|c| (c, opts.effective_pose_cutoff(), false)),
+            );
+        for (c, cutoff, markers) in chans {
+            let settle = if opts.filter {
+                ZeroLagLowPass::new(cutoff, 1.0 / c.dt)
+                    .map_err(|e| Error::BadOption(format!("topic {}: {e}", c.topic)))?
+                    .section
+                    .settling_samples()
+            } else {
+                0
+            };
+            let mut samples = (6 * settle + 10 + 40) as f64 * c.dt;
+            if markers {
+                samples += opts.max_gap + (gaps::GAP_CONTEXT + 2) as f64 * c.dt;
+            }
+            worst = worst.max(samples);
+        }
+        Ok(worst + 4.0 / self.rate)
+    }
+}
+
+fn channel_plan(
+    topic: &str,
+    times: &dyn SampleTimes,
+    t_start: f64,
+    rate: f64,
+    warnings: &mut Vec<Warning>,
+) -> ChannelPlan {
+    let n = times.count();
+    let mut it = times.each();
+    let t0 = it.next().unwrap_or(0.0);
+    let (mut tl, mut dmin, mut dmax) = (t0, f64::INFINITY, 0.0f64);
+    for t in it {
+        dmin = dmin.min(t - tl);
+        dmax = dmax.max(t - tl);
+        tl = t;
+    }
+    let dt = (tl - t0) / (n - 1) as f64;
+    let dev = times
+        .each()
+        .enumerate()
+        .map(|(i, t)| (t - (t0 + i as f64 * dt)).abs())
+        .fold(0.0, f64::max)
+        / dt;
+    if (dmax / dt - 1.0).max(1.0 - dmin / dt) > JITTER_WARN {
+        warnings.push(Warning {
+            topic: Some(topic.into()),
+            time_s: Some(t0),
+            message: format!(
+                "irregular sampling: intervals from {:.3} ms to {:.3} ms around a mean of \
+                 {:.3} ms; resampled to the mean rate {:.3} Hz before filtering (check the \
+                 recorder's clock or dropped messages)",
+                dmin * 1e3,
+                dmax * 1e3,
+                dt * 1e3,
+                1.0 / dt
+            ),
+        });
+    }
+    let irregular = dev > UNIFORM_TOL;
+    let clock_offset = if irregular {
+        None
+    } else {
+        let h = 1.0 / rate;
+        let off = ((t_start - t0) / h).round();
+        let ok = off >= 0.0
+            && ((dt - h) / h).abs() <= TIME_SLACK
+            && times
+                .each()
+                .enumerate()
+                .all(|(i, t)| (t - (t_start + (i as f64 - off) * h)).abs() <= TIME_SLACK * h);
+        ok.then_some(off as usize)
+    };
+    ChannelPlan {
+        topic: topic.into(),
+        n,
+        first: t0,
+        last: tl,
+        dt,
+        irregular,
+        clock_offset,
+    }
+}
+
+impl<'a> Native<'a> {
+    /// A window's view of a channel: `times` are its samples `first..first + times.len()` of
+    /// the whole channel `cp`; `clock` starts at global instant `k0`.
+    fn new(topic: &'a str, times: &'a [f64], cp: &ChannelPlan, first: usize, k0: usize) -> Self {
+        let grid = (cp.irregular && !times.is_empty()).then(|| {
+            // The whole channel's grid points `first + i·dt` around this window's samples
+            // (the same formula, so the same values as the whole pass).
+            let (a, b) = (times[0], times[times.len() - 1]);
+            let lo = (((a - cp.first) / cp.dt).floor() - 2.0).max(0.0) as usize;
+            let hi = ((((b - cp.first) / cp.dt).ceil() + 3.0).max(0.0) as usize).min(cp.n);
+            (lo..hi).map(|i| cp.first + i as f64 * cp.dt).collect()
+        });
+        Native {
+            topic,
+            times,
+            rate: 1.0 / cp.dt,
+            grid,
+            clock_offset: cp
+                .clock_offset
+                .map(|off| off as isize + k0 as isize - first as isize),
+        }
+    }
 }
 
 fn path(rec: &Recording) -> PathBuf {
@@ -219,33 +433,35 @@ fn path(rec: &Recording) -> PathBuf {
 }
 
 /// Check a channel's times: at least 2, finite, strictly increasing.
-fn check_times(rec: &Recording, topic: &str, times: &[f64]) -> Result<()> {
-    if times.len() < 2 {
+fn check_times(source: &Path, topic: &str, times: &dyn SampleTimes) -> Result<()> {
+    let n = times.count();
+    if n < 2 {
         return Err(Error::EmptyRecording {
-            path: path(rec),
+            path: source.to_path_buf(),
             what: format!(
-                "topic {topic} has {} sample(s); at least 2 are needed to condition a channel",
-                times.len()
+                "topic {topic} has {n} sample(s); at least 2 are needed to condition a channel"
             ),
         });
     }
-    for (i, &t) in times.iter().enumerate() {
+    let mut prev = f64::NAN;
+    for (i, t) in times.each().enumerate() {
         if !t.is_finite() {
             return Err(Error::BadTimestamps {
-                path: path(rec),
+                path: source.to_path_buf(),
                 topic: topic.into(),
-                time_s: if i > 0 { times[i - 1] } else { f64::NAN },
+                time_s: prev,
                 what: format!("non-finite time {t} at sample {i}"),
             });
         }
-        if i > 0 && t <= times[i - 1] {
+        if i > 0 && t <= prev {
             return Err(Error::BadTimestamps {
-                path: path(rec),
+                path: source.to_path_buf(),
                 topic: topic.into(),
                 time_s: t,
-                what: format!("time {t} s follows {} s (sample {i})", times[i - 1]),
+                what: format!("time {t} s follows {prev} s (sample {i})"),
             });
         }
+        prev = t;
     }
     Ok(())
 }
@@ -254,14 +470,38 @@ fn check_times(rec: &Recording, topic: &str, times: &[f64]) -> Result<()> {
 /// within 1 % of the median (a regularly sampled channel), the mean rate over the whole span,
 /// which nanosecond log times carry to ~10⁻⁹ where single intervals jitter by a nanosecond
 /// (60 Hz → 16 666 667 or 16 666 666 ns). Snapped to a whole number of Hz within 10⁻⁹.
-fn median_rate(times: &[f64]) -> f64 {
-    let mut d: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
-    let mid = d.len() / 2;
-    let (_, m, _) = d.select_nth_unstable_by(mid, f64::total_cmp);
-    let m = *m;
-    let regular = d.iter().all(|&x| (x - m).abs() <= 0.01 * m);
+///
+/// The median is the exact lower median (rank `⌊(n−1)/2⌋` of the `n − 1` intervals), found
+/// from a histogram of the distinct interval values: a handful for a regular channel, so the
+/// memory does not grow with the recording's length.
+fn median_rate(times: &dyn SampleTimes) -> f64 {
+    let mut hist: BTreeMap<u64, usize> = BTreeMap::new();
+    let (mut first, mut prev, mut count) = (f64::NAN, f64::NAN, 0usize);
+    for (i, t) in times.each().enumerate() {
+        if i == 0 {
+            first = t;
+        } else {
+            // Intervals are positive (checked), so their bit patterns sort as their values.
+            *hist.entry((t - prev).to_bits()).or_default() += 1;
+            count += 1;
+        }
+        prev = t;
+    }
+    let mid = count / 2;
+    let mut seen = 0;
+    let mut m = f64::NAN;
+    for (bits, c) in &hist {
+        seen += c;
+        if seen > mid {
+            m = f64::from_bits(*bits);
+            break;
+        }
+    }
+    let dmin = hist.keys().next().map_or(m, |b| f64::from_bits(*b));
+    let dmax = hist.keys().next_back().map_or(m, |b| f64::from_bits(*b));
+    let regular = (dmin - m).abs() <= 0.01 * m && (dmax - m).abs() <= 0.01 * m;
     let r = if regular {
-        (times.len() - 1) as f64 / (times[times.len() - 1] - times[0])
+        count as f64 / (prev - first)
     } else {
         1.0 / m
     };
@@ -282,60 +522,6 @@ fn check_option(ok: bool, what: String) -> Result<()> {
 
 fn positive(x: f64) -> bool {
     x.is_finite() && x > 0.0
-}
-
-impl<'a> Native<'a> {
-    fn new(topic: &'a str, times: &'a [f64], clock: &Clock, warnings: &mut Vec<Warning>) -> Self {
-        let n = times.len();
-        let t0 = times[0];
-        let dt = (times[n - 1] - t0) / (n - 1) as f64;
-        let dev = times
-            .iter()
-            .enumerate()
-            .map(|(i, &t)| (t - (t0 + i as f64 * dt)).abs())
-            .fold(0.0, f64::max)
-            / dt;
-        let (mut dmin, mut dmax) = (f64::INFINITY, 0.0f64);
-        for w in times.windows(2) {
-            dmin = dmin.min(w[1] - w[0]);
-            dmax = dmax.max(w[1] - w[0]);
-        }
-        if (dmax / dt - 1.0).max(1.0 - dmin / dt) > JITTER_WARN {
-            warnings.push(Warning {
-                topic: Some(topic.into()),
-                time_s: Some(t0),
-                message: format!(
-                    "irregular sampling: intervals from {:.3} ms to {:.3} ms around a mean of \
-                     {:.3} ms; resampled to the mean rate {:.3} Hz before filtering (check the \
-                     recorder's clock or dropped messages)",
-                    dmin * 1e3,
-                    dmax * 1e3,
-                    dt * 1e3,
-                    1.0 / dt
-                ),
-            });
-        }
-        let grid = (dev > UNIFORM_TOL).then(|| (0..n).map(|i| t0 + i as f64 * dt).collect());
-        let clock_offset = if grid.is_none() {
-            let h = 1.0 / clock.rate;
-            let off = ((clock.times[0] - t0) / h).round();
-            let ok = off >= 0.0
-                && ((dt - h) / h).abs() <= TIME_SLACK
-                && times.iter().enumerate().all(|(i, &t)| {
-                    (t - (clock.times[0] + (i as f64 - off) * h)).abs() <= TIME_SLACK * h
-                });
-            ok.then_some(off as usize)
-        } else {
-            None
-        };
-        Native {
-            topic,
-            times,
-            rate: 1.0 / dt,
-            grid,
-            clock_offset,
-        }
-    }
 }
 
 /// Reused buffers.
@@ -426,11 +612,12 @@ fn condition_columns(
         }
         match native.clock_offset {
             Some(off) => {
-                // Samples already on the clock: copy.
-                let k0 = s.saturating_sub(off).min(nclock);
-                let k1 = e.saturating_sub(off).min(nclock);
+                // Samples already on the clock: copy (sample i at clock instant i − off).
+                let clamp = |i: usize| (i as isize - off).clamp(0, nclock as isize) as usize;
+                let (k0, k1) = (clamp(s), clamp(e));
                 if k1 > k0 {
-                    let (b0, b1) = (k0 + off - s, k1 + off - s);
+                    let b0 = (k0 as isize + off) as usize - s;
+                    let b1 = (k1 as isize + off) as usize - s;
                     for (c, o) in out.iter_mut().enumerate() {
                         o[k0..k1].copy_from_slice(&work.buf[c][b0..b1]);
                     }
@@ -483,16 +670,45 @@ fn bad_value(rec: &Recording, topic: &str, field: String, t: f64, what: &str) ->
     }
 }
 
-/// Condition a recording: fill short marker gaps, low-pass, resample every channel onto one
-/// analysis clock and differentiate (see the module docs for the method and its errors).
+/// The channels a plan is made from, in the recording's roles.
+pub struct PlanInput<'a> {
+    /// The recording's file, for messages.
+    pub source: &'a Path,
+    /// Marker topic and every marker frame time.
+    pub markers: Option<(&'a str, &'a dyn SampleTimes)>,
+    /// Each plate track's topic and sample times (recording order).
+    pub plates: Vec<(&'a str, &'a dyn SampleTimes)>,
+    /// Pose topic and every pose frame time.
+    pub poses: Option<(&'a str, &'a dyn SampleTimes)>,
+}
+
+impl<'a> PlanInput<'a> {
+    /// The channels of a recording in memory.
+    pub fn of(rec: &'a Recording, source: &'a Path) -> Self {
+        PlanInput {
+            source,
+            markers: rec
+                .markers
+                .as_ref()
+                .map(|m| (m.topic.as_str(), &m.times as &dyn SampleTimes)),
+            plates: rec
+                .plates
+                .iter()
+                .map(|p| (p.topic.as_str(), &p.times as &dyn SampleTimes))
+                .collect(),
+            poses: rec
+                .poses
+                .as_ref()
+                .map(|p| (p.topic.as_str(), &p.times as &dyn SampleTimes)),
+        }
+    }
+}
+
+/// Plan the conditioning of whole channels from their sample times: validate the options and
+/// the times, fix the analysis clock and each channel's sampling (see the module docs).
 ///
-/// Errors: [`Error::BadOption`] for a non-positive rate, cutoff or `max_gap`, or a cutoff the
-/// native rate cannot carry; [`Error::EmptyRecording`] for no channels, a channel with fewer
-/// than 2 samples or channels that overlap for fewer than 4 clock instants;
-/// [`Error::BadTimestamps`] for non-finite or non-increasing times; [`Error::BadValue`] for
-/// infinite marker coordinates, non-finite plate or pose values, or array lengths that do not
-/// match the times.
-pub fn condition(rec: &Recording, opts: &ConditionOptions) -> Result<Conditioned> {
+/// Errors as [`condition`] (options, too few samples, bad times, no common span).
+pub fn plan(input: &PlanInput, opts: &ConditionOptions) -> Result<ClockPlan> {
     if let Some(r) = opts.rate {
         check_option(
             positive(r),
@@ -518,46 +734,43 @@ pub fn condition(rec: &Recording, opts: &ConditionOptions) -> Result<Conditioned
     )?;
 
     // Channels, in clock-reference order: markers, plates, poses.
-    let mut channels: Vec<(&str, &[f64])> = Vec::new();
-    if let Some(m) = &rec.markers {
-        channels.push((&m.topic, &m.times));
-    }
+    let mut channels: Vec<(&str, &dyn SampleTimes)> = Vec::new();
+    channels.extend(input.markers);
     // Kinematics set the default clock (markers, else poses), plates only when alone: the
     // analysis runs at the rate of the motion, and plates are filtered and decimated onto it.
-    if let Some(p) = &rec.poses {
-        channels.push((&p.topic, &p.times));
-    }
-    for p in &rec.plates {
-        channels.push((&p.topic, &p.times));
-    }
+    channels.extend(input.poses);
+    channels.extend(input.plates.iter().copied());
     let Some(&(_, ref_times)) = channels.first() else {
         return Err(Error::EmptyRecording {
-            path: path(rec),
+            path: input.source.to_path_buf(),
             what: "no marker, force-plate or pose channel to condition".into(),
         });
     };
     for (topic, times) in &channels {
-        check_times(rec, topic, times)?;
+        check_times(input.source, topic, *times)?;
     }
-    check_lengths(rec)?;
-    check_plausible(rec)?;
+    let first = |t: &dyn SampleTimes| t.each().next().unwrap_or(f64::NAN);
+    let last = |t: &dyn SampleTimes| t.each().last().unwrap_or(f64::NAN);
+    let spans: Vec<(f64, f64)> = channels
+        .iter()
+        .map(|(_, t)| (first(*t), last(*t)))
+        .collect();
 
     let rate = opts.rate.unwrap_or_else(|| median_rate(ref_times));
-    let t_lo = channels.iter().map(|c| c.1[0]).fold(f64::MIN, f64::max);
-    let t_hi = channels
-        .iter()
-        .map(|c| c.1[c.1.len() - 1])
-        .fold(f64::MAX, f64::min);
-    let k0 = ((t_lo - ref_times[0]) * rate - TIME_SLACK).ceil();
-    let t_start = ref_times[0] + k0 / rate;
+    let t_lo = spans.iter().map(|s| s.0).fold(f64::MIN, f64::max);
+    let t_hi = spans.iter().map(|s| s.1).fold(f64::MAX, f64::min);
+    let ref0 = spans[0].0;
+    let k0 = ((t_lo - ref0) * rate - TIME_SLACK).ceil();
+    let t_start = ref0 + k0 / rate;
     let span = (t_hi - t_start) * rate + TIME_SLACK;
     if span < 3.0 {
         let list: Vec<String> = channels
             .iter()
-            .map(|(t, ts)| format!("{t} {:.6}–{:.6} s", ts[0], ts[ts.len() - 1]))
+            .zip(&spans)
+            .map(|((t, _), s)| format!("{t} {:.6}–{:.6} s", s.0, s.1))
             .collect();
         return Err(Error::EmptyRecording {
-            path: path(rec),
+            path: input.source.to_path_buf(),
             what: format!(
                 "the channels overlap for fewer than 4 analysis instants at {rate} Hz ({}); \
                  conditioning needs a common time span",
@@ -573,20 +786,16 @@ pub fn condition(rec: &Recording, opts: &ConditionOptions) -> Result<Conditioned
         )));
     }
     let nclock = span.floor() as usize + 1;
-    let clock = Clock {
-        times: (0..nclock).map(|k| t_start + k as f64 / rate).collect(),
-        rate,
-    };
     let mut warnings = Vec::new();
     let nyq_warn = 0.25 * rate;
     for (name, c, present) in [
-        ("marker", opts.marker_cutoff, rec.markers.is_some()),
+        ("marker", opts.marker_cutoff, input.markers.is_some()),
         (
             "plate",
             opts.effective_plate_cutoff(),
-            !rec.plates.is_empty(),
+            !input.plates.is_empty(),
         ),
-        ("pose", opts.effective_pose_cutoff(), rec.poses.is_some()),
+        ("pose", opts.effective_pose_cutoff(), input.poses.is_some()),
     ] {
         if opts.filter && present && c >= nyq_warn {
             warnings.push(Warning {
@@ -600,26 +809,176 @@ pub fn condition(rec: &Recording, opts: &ConditionOptions) -> Result<Conditioned
             });
         }
     }
+    let mut cp = |(topic, times): (&str, &dyn SampleTimes)| {
+        channel_plan(topic, times, t_start, rate, &mut warnings)
+    };
+    let markers = input.markers.map(&mut cp);
+    let plates = input.plates.iter().copied().map(&mut cp).collect();
+    let poses = input.poses.map(&mut cp);
+    Ok(ClockPlan {
+        rate,
+        t_start,
+        n: nclock,
+        markers,
+        plates,
+        poses,
+        warnings,
+    })
+}
 
+/// Condition a recording: fill short marker gaps, low-pass, resample every channel onto one
+/// analysis clock and differentiate (see the module docs for the method and its errors).
+/// The whole recording is one window of [`condition_window`].
+///
+/// Errors: [`Error::BadOption`] for a non-positive rate, cutoff or `max_gap`, or a cutoff the
+/// native rate cannot carry; [`Error::EmptyRecording`] for no channels, a channel with fewer
+/// than 2 samples or channels that overlap for fewer than 4 clock instants;
+/// [`Error::BadTimestamps`] for non-finite or non-increasing times; [`Error::BadValue`] for
+/// infinite marker coordinates, non-finite plate or pose values, or array lengths that do not
+/// match the times.
+pub fn condition(rec: &Recording, opts: &ConditionOptions) -> Result<Conditioned> {
+    let source = path(rec);
+    let plan = plan(&PlanInput::of(rec, &source), opts)?;
+    let window = Window {
+        keep: 0..plan.n,
+        start: SliceStart::default(),
+        pose_signs: PoseSigns::default(),
+        next_pose_at: 0,
+    };
+    let (mut c, _) = condition_window(rec, opts, &plan, &window)?;
+    let mut warnings = plan.warnings.clone();
+    warnings.append(&mut c.warnings);
+    c.warnings = warnings;
+    Ok(c)
+}
+
+/// Where a window's slice of samples starts in each whole track: the index of its first
+/// sample (0 for a track whose slice starts at its first sample).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SliceStart {
+    /// Marker frames.
+    pub markers: usize,
+    /// Each plate track (recording order; missing entries are 0).
+    pub plates: Vec<usize>,
+    /// Pose frames.
+    pub poses: usize,
+}
+
+/// The whole-pass quaternion sign (±1, one per segment) of pose sample `at`: the sign
+/// continuity of [`poses::make_continuous`] runs from a recording's first sample, so a window
+/// takes its sign from the window before. Empty `signs` = +1 each.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PoseSigns {
+    /// Global pose sample index.
+    pub at: usize,
+    /// Sign of each segment's raw quaternion there.
+    pub signs: Vec<f64>,
+}
+
+/// One window of a windowed conditioning pass.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Window {
+    /// The global clock instants this window delivers.
+    pub keep: Range<usize>,
+    /// Where the slice's samples start in each whole track.
+    pub start: SliceStart,
+    /// The whole-pass signs at a pose sample inside the slice.
+    pub pose_signs: PoseSigns,
+    /// A pose sample inside the slice whose whole-pass signs to return (the next window's
+    /// first pose sample).
+    pub next_pose_at: usize,
+}
+
+/// Condition one window: `slice` holds every sample of the recording in
+/// `[plan.time(keep.start) − overlap, plan.time(keep.end − 1) + overlap]` (overlap from
+/// [`ClockPlan::overlap`], or up to the recording's ends), with the same marker names,
+/// plates and segments, in the same order, as the whole recording. Returns the clock instants
+/// `keep` — equal to those of [`condition`] on the whole recording to round-off — and the
+/// pose signs at `next_pose_at`. Gap reports and warnings are those whose time falls in
+/// this window's part of the time axis (`[time(keep.start), time(keep.end))`, open at the
+/// recording's ends), so windows partition them.
+///
+/// Errors as [`condition`], and [`Error::EmptyRecording`] when the slice does not cover the
+/// window's clock instants (a channel without samples around them).
+pub fn condition_window(
+    slice: &Recording,
+    opts: &ConditionOptions,
+    plan: &ClockPlan,
+    window: &Window,
+) -> Result<(Conditioned, PoseSigns)> {
+    check_lengths(slice)?;
+    check_plausible(slice)?;
+    let source = path(slice);
+    // The slice's own channel spans set the clock instants it can condition.
+    let mut spans: Vec<(&str, &Vec<f64>)> = Vec::new();
+    if let Some(m) = &slice.markers {
+        spans.push((&m.topic, &m.times));
+    }
+    if let Some(p) = &slice.poses {
+        spans.push((&p.topic, &p.times));
+    }
+    for p in &slice.plates {
+        spans.push((&p.topic, &p.times));
+    }
+    for (topic, times) in &spans {
+        check_times(&source, topic, *times)?;
+    }
+    let t_lo = spans.iter().map(|c| c.1[0]).fold(f64::MIN, f64::max);
+    let t_hi = spans
+        .iter()
+        .map(|c| c.1[c.1.len() - 1])
+        .fold(f64::MAX, f64::min);
+    let rate = plan.rate;
+    let ca = ((t_lo - plan.t_start) * rate - TIME_SLACK).ceil().max(0.0) as usize;
+    let cb =
+        ((((t_hi - plan.t_start) * rate + TIME_SLACK).floor() + 1.0).max(0.0) as usize).min(plan.n);
+    let keep = window.keep.clone();
+    if keep.start < ca || keep.end > cb || keep.is_empty() {
+        return Err(Error::EmptyRecording {
+            path: source,
+            what: format!(
+                "the samples from {t_lo:.6} s to {t_hi:.6} s do not cover the analysis instants \
+                 {:.6}–{:.6} s of this window (a channel without samples there)",
+                plan.time(keep.start),
+                plan.time(keep.end.max(1) - 1)
+            ),
+        });
+    }
+    let clock = Clock {
+        times: (ca..cb).map(|k| plan.time(k)).collect(),
+        rate,
+    };
+    let nclock = clock.times.len();
+    let mut warnings = Vec::new();
     let mut work = Work::default();
     let mut gaps_out = Vec::new();
+    let mismatch = |what: &str| Error::BadOption(format!("condition_window: {what}"));
 
-    let markers = match &rec.markers {
-        None => None,
-        Some(mt) => Some(condition_markers(
-            rec,
-            mt,
-            opts,
-            &clock,
-            &mut work,
-            &mut gaps_out,
-            &mut warnings,
-        )?),
+    let markers = match (&slice.markers, &plan.markers) {
+        (None, None) => None,
+        (Some(mt), Some(cp)) => {
+            let native = Native::new(&mt.topic, &mt.times, cp, window.start.markers, ca);
+            Some(condition_markers(
+                slice,
+                mt,
+                &native,
+                opts,
+                &clock,
+                &mut work,
+                &mut gaps_out,
+                &mut warnings,
+            )?)
+        }
+        _ => return Err(mismatch("the slice and the plan differ in markers")),
     };
 
-    let mut plates = Vec::with_capacity(rec.plates.len());
-    for p in &rec.plates {
-        let native = Native::new(&p.topic, &p.times, &clock, &mut warnings);
+    if slice.plates.len() != plan.plates.len() {
+        return Err(mismatch("the slice and the plan differ in plates"));
+    }
+    let mut plates = Vec::with_capacity(slice.plates.len());
+    for (pi, (p, cp)) in slice.plates.iter().zip(&plan.plates).enumerate() {
+        let first = window.start.plates.get(pi).copied().unwrap_or(0);
+        let native = Native::new(&p.topic, &p.times, cp, first, ca);
         let n = p.times.len();
         let mut cols = vec![vec![0.0; n]; 6];
         #[allow(clippy::needless_range_loop)]
@@ -635,7 +994,7 @@ pub fn condition(rec: &Recording, opts: &ConditionOptions) -> Result<Conditioned
                     ["x", "y", "z"][c % 3]
                 );
                 return Err(bad_value(
-                    rec,
+                    slice,
                     &p.topic,
                     field,
                     p.times[i],
@@ -666,19 +1025,27 @@ pub fn condition(rec: &Recording, opts: &ConditionOptions) -> Result<Conditioned
         });
     }
 
-    let poses = match &rec.poses {
-        None => None,
-        Some(pt) => Some(condition_poses(
-            rec,
-            pt,
-            opts,
-            &clock,
-            &mut work,
-            &mut warnings,
-        )?),
+    let mut signs_out = PoseSigns::default();
+    let poses = match (&slice.poses, &plan.poses) {
+        (None, None) => None,
+        (Some(pt), Some(cp)) => {
+            let native = Native::new(&pt.topic, &pt.times, cp, window.start.poses, ca);
+            Some(condition_poses(
+                slice,
+                pt,
+                &native,
+                opts,
+                &clock,
+                &mut work,
+                &mut warnings,
+                window,
+                &mut signs_out,
+            )?)
+        }
+        _ => return Err(mismatch("the slice and the plan differ in poses")),
     };
 
-    Ok(Conditioned {
+    let mut c = Conditioned {
         times: clock.times,
         rate,
         markers,
@@ -686,7 +1053,55 @@ pub fn condition(rec: &Recording, opts: &ConditionOptions) -> Result<Conditioned
         poses,
         gaps: gaps_out,
         warnings,
-    })
+    };
+    // Keep this window's part: its clock instants, and the reports timed inside it.
+    let lo = if keep.start == 0 {
+        f64::NEG_INFINITY
+    } else {
+        plan.time(keep.start)
+    };
+    let hi = if keep.end >= plan.n {
+        f64::INFINITY
+    } else {
+        plan.time(keep.end)
+    };
+    trim(&mut c, keep.start - ca..keep.end - ca);
+    c.gaps.retain(|g| g.start >= lo && g.start < hi);
+    c.warnings
+        .retain(|w| w.time_s.is_none_or(|t| t >= lo && t < hi));
+    Ok((c, signs_out))
+}
+
+/// Keep clock instants `r` of every channel of `c`.
+fn trim(c: &mut Conditioned, r: Range<usize>) {
+    fn cut<T: Copy>(v: &mut Vec<T>, r: &Range<usize>, stride: usize) {
+        v.truncate(r.end * stride);
+        v.drain(..r.start * stride);
+    }
+    if r.start == 0 && r.end == c.times.len() {
+        return;
+    }
+    cut(&mut c.times, &r, 1);
+    if let Some(m) = &mut c.markers {
+        let s = m.names.len();
+        cut(&mut m.position, &r, s);
+        cut(&mut m.velocity, &r, s);
+        cut(&mut m.acceleration, &r, s);
+        cut(&mut m.filled, &r, s);
+    }
+    for p in &mut c.plates {
+        cut(&mut p.force, &r, 1);
+        cut(&mut p.moment, &r, 1);
+    }
+    if let Some(p) = &mut c.poses {
+        let s = p.segments.len();
+        cut(&mut p.origin, &r, s);
+        cut(&mut p.origin_velocity, &r, s);
+        cut(&mut p.origin_acceleration, &r, s);
+        cut(&mut p.rotation, &r, s);
+        cut(&mut p.angular_velocity, &r, s);
+        cut(&mut p.angular_acceleration, &r, s);
+    }
 }
 
 /// Array lengths must match the times.
@@ -816,14 +1231,14 @@ fn check_plausible(rec: &Recording) -> Result<()> {
 fn condition_markers(
     rec: &Recording,
     mt: &crate::recording::MarkerTrack,
+    native: &Native,
     opts: &ConditionOptions,
     clock: &Clock,
     work: &mut Work,
     gaps_out: &mut Vec<GapReport>,
     warnings: &mut Vec<Warning>,
 ) -> Result<ConditionedMarkers> {
-    let native = Native::new(&mt.topic, &mt.times, clock, warnings);
-    let filter = design(opts, opts.marker_cutoff, &native, "marker")?;
+    let filter = design(opts, opts.marker_cutoff, native, "marker")?;
     let (n, nm, nclock) = (mt.times.len(), mt.names.len(), clock.times.len());
     let h = 1.0 / clock.rate;
     let nan3 = Vector3::repeat(f64::NAN);
@@ -888,7 +1303,7 @@ fn condition_markers(
                 o.fill(f64::NAN);
             }
             condition_columns(
-                &native,
+                native,
                 cols,
                 filter.as_ref(),
                 clock,
@@ -924,16 +1339,27 @@ fn condition_markers(
     })
 }
 
+#[allow(clippy::too_many_arguments)]
 fn condition_poses(
     rec: &Recording,
     pt: &crate::recording::PoseTrack,
+    native: &Native,
     opts: &ConditionOptions,
     clock: &Clock,
     work: &mut Work,
     warnings: &mut Vec<Warning>,
+    window: &Window,
+    signs_out: &mut PoseSigns,
 ) -> Result<ConditionedPoses> {
-    let native = Native::new(&pt.topic, &pt.times, clock, warnings);
-    let filter = design(opts, opts.effective_pose_cutoff(), &native, "pose")?;
+    let filter = design(opts, opts.effective_pose_cutoff(), native, "pose")?;
+    // Local indices of the pose samples whose whole-pass signs are given and wanted.
+    let local = |at: usize| {
+        at.checked_sub(window.start.poses)
+            .filter(|&j| j < pt.times.len())
+    };
+    let (j_in, j_out) = (local(window.pose_signs.at), local(window.next_pose_at));
+    signs_out.at = window.next_pose_at;
+    let dot = |a: [f64; 4], b: [f64; 4]| (0..4).map(|c| a[c] * b[c]).sum::<f64>();
     let (n, ns, nclock) = (pt.times.len(), pt.segments.len(), clock.times.len());
     let h = 1.0 / clock.rate;
     let zero = Vector3::zeros();
@@ -976,6 +1402,26 @@ fn condition_poses(
             }
         }
         poses::make_continuous(&mut q);
+        // The whole pass's sign at sample `at` fixes this slice's (the continuity flips are
+        // local, so the slice differs from the whole pass by one factor ±1 per segment).
+        let raw = |j: usize| {
+            let r = pt.rotations[j * ns + si].into_inner();
+            [r.w, r.i, r.j, r.k]
+        };
+        if let Some(j) = j_in {
+            let want = window.pose_signs.signs.get(si).copied().unwrap_or(1.0);
+            let have = if dot(q[j], raw(j)) < 0.0 { -1.0 } else { 1.0 };
+            if want * have < 0.0 {
+                for qi in q.iter_mut() {
+                    *qi = qi.map(|x| -x);
+                }
+            }
+        }
+        if let Some(j) = j_out {
+            signs_out
+                .signs
+                .push(if dot(q[j], raw(j)) < 0.0 { -1.0 } else { 1.0 });
+        }
         for i in 0..n {
             for c in 0..4 {
                 cols[3 + c][i] = q[i][c];
@@ -985,7 +1431,7 @@ fn condition_poses(
             o.fill(f64::NAN);
         }
         condition_columns(
-            &native,
+            native,
             &cols,
             filter.as_ref(),
             clock,
@@ -1093,4 +1539,264 @@ fn marker_gaps(
         });
     }
     Ok(())
+}
+
+/// The windows of a windowed pass: consecutive ranges of global clock instants of
+/// `length_s` seconds each (at least 4 instants; the last takes the rest). A plan shorter than
+/// a window is one window.
+pub fn windows(plan: &ClockPlan, length_s: f64) -> Vec<Range<usize>> {
+    let per = ((length_s * plan.rate).round() as usize).max(4);
+    (0..plan.n)
+        .step_by(per)
+        .map(|k| k..(k + per).min(plan.n))
+        .collect()
+}
+
+/// The span, s, of the samples a window needs: its clock instants widened by `overlap` each
+/// side.
+pub fn slice_span(plan: &ClockPlan, keep: &Range<usize>, overlap: f64) -> (f64, f64) {
+    (
+        plan.time(keep.start) - overlap,
+        plan.time(keep.end.max(1) - 1) + overlap,
+    )
+}
+
+/// The samples of every track of `rec` within `[a, b]` s — a window's slice of a recording
+/// in memory — and where they start in each track. Subject, plate geometry and metadata are
+/// copied; cameras and warnings are not.
+pub fn slice_recording(rec: &Recording, a: f64, b: f64) -> (Recording, SliceStart) {
+    let range = |times: &[f64]| resample::range_within(times, a, b, 0.0);
+    let mut start = SliceStart::default();
+    let markers = rec.markers.as_ref().map(|m| {
+        let r = range(&m.times);
+        start.markers = r.start;
+        let nm = m.names.len();
+        crate::recording::MarkerTrack {
+            topic: m.topic.clone(),
+            names: m.names.clone(),
+            times: m.times[r.clone()].to_vec(),
+            positions: m.positions[r.start * nm..r.end * nm].to_vec(),
+        }
+    });
+    let plates = rec
+        .plates
+        .iter()
+        .map(|p| {
+            let r = range(&p.times);
+            start.plates.push(r.start);
+            crate::recording::PlateTrack {
+                topic: p.topic.clone(),
+                plate: p.plate.clone(),
+                times: p.times[r.clone()].to_vec(),
+                force: p.force[r.clone()].to_vec(),
+                moment: p.moment[r].to_vec(),
+            }
+        })
+        .collect();
+    let poses = rec.poses.as_ref().map(|p| {
+        let r = range(&p.times);
+        start.poses = r.start;
+        let ns = p.segments.len();
+        crate::recording::PoseTrack {
+            topic: p.topic.clone(),
+            segments: p.segments.clone(),
+            times: p.times[r.clone()].to_vec(),
+            origins: p.origins[r.start * ns..r.end * ns].to_vec(),
+            rotations: p.rotations[r.start * ns..r.end * ns].to_vec(),
+        }
+    });
+    let out = Recording {
+        source: rec.source.clone(),
+        t0_ns: rec.t0_ns,
+        markers,
+        plates,
+        plate_geometry: rec.plate_geometry.clone(),
+        subject: rec.subject,
+        poses,
+        cameras: None,
+        metadata: rec.metadata.clone(),
+        warnings: Vec::new(),
+    };
+    (out, start)
+}
+
+#[cfg(test)]
+mod window_tests {
+    use super::*;
+
+    /// Largest |windowed − whole| over a channel, relative to the channel's peak |whole|.
+    fn rel(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> f64 {
+        assert_eq!(a.len(), b.len());
+        let peak = b
+            .iter()
+            .flat_map(|v| v.iter())
+            .filter(|x| x.is_finite())
+            .fold(0.0f64, |m, x| m.max(x.abs()));
+        let mut worst = 0.0f64;
+        for (x, y) in a.iter().zip(b) {
+            for c in 0..3 {
+                // NaN (still missing) must be NaN in both.
+                assert_eq!(x[c].is_nan(), y[c].is_nan(), "missingness differs");
+                if y[c].is_finite() {
+                    worst = worst.max((x[c] - y[c]).abs() / peak.max(1e-300));
+                }
+            }
+        }
+        worst
+    }
+
+    /// Condition `rec` in windows of `length` s, concatenated.
+    fn windowed(rec: &Recording, opts: &ConditionOptions, length: f64) -> Conditioned {
+        let source = path(rec);
+        let plan = plan(&PlanInput::of(rec, &source), opts).unwrap();
+        let overlap = plan.overlap(opts).unwrap();
+        let ws = windows(&plan, length);
+        assert!(ws.len() > 3, "the test needs several windows");
+        let mut all: Option<Conditioned> = None;
+        let mut signs = PoseSigns::default();
+        for (w, keep) in ws.iter().enumerate() {
+            let (a, b) = slice_span(&plan, keep, overlap);
+            let (slice, start) = slice_recording(rec, a, b);
+            // The next window's first pose sample, which lies inside this slice.
+            let next_pose_at = match (ws.get(w + 1), &rec.poses) {
+                (Some(next), Some(p)) => {
+                    let (na, nb) = slice_span(&plan, next, overlap);
+                    resample::range_within(&p.times, na, nb, 0.0).start
+                }
+                _ => 0,
+            };
+            let window = Window {
+                keep: keep.clone(),
+                start,
+                pose_signs: signs.clone(),
+                next_pose_at,
+            };
+            let (c, s) = condition_window(&slice, opts, &plan, &window).unwrap();
+            signs = s;
+            match &mut all {
+                None => all = Some(c),
+                Some(acc) => {
+                    acc.times.extend(c.times);
+                    if let (Some(m), Some(n)) = (&mut acc.markers, c.markers) {
+                        m.position.extend(n.position);
+                        m.velocity.extend(n.velocity);
+                        m.acceleration.extend(n.acceleration);
+                        m.filled.extend(n.filled);
+                    }
+                    for (p, q) in acc.plates.iter_mut().zip(c.plates) {
+                        p.force.extend(q.force);
+                        p.moment.extend(q.moment);
+                    }
+                    if let (Some(p), Some(q)) = (&mut acc.poses, c.poses) {
+                        p.origin.extend(q.origin);
+                        p.origin_velocity.extend(q.origin_velocity);
+                        p.origin_acceleration.extend(q.origin_acceleration);
+                        p.rotation.extend(q.rotation);
+                        p.angular_velocity.extend(q.angular_velocity);
+                        p.angular_acceleration.extend(q.angular_acceleration);
+                    }
+                    acc.gaps.extend(c.gaps);
+                }
+            }
+        }
+        all.unwrap()
+    }
+
+    #[test]
+    fn windowed_markers_and_plates_equal_the_whole_pass() {
+        // Identity: the windowed pass (0.7 s windows, overlap from the filter's pole radius,
+        // windows edges falling inside marker gaps and plate impacts of the analytic synthetic
+        // recording with noise and gaps) equals the whole-signal pass: every channel within
+        // 1e-9 of its peak (measured: 5.6e-14, round-off of accelerations), the same instants filled and
+        // missing, the same gap reports.
+        let rec = crate::synth::analytic_recording(&crate::synth::SynthOptions {
+            duration: 6.0,
+            noise: 1e-3,
+            gaps: true,
+            ..Default::default()
+        })
+        .unwrap();
+        for opts in [
+            ConditionOptions::default(),
+            ConditionOptions {
+                rate: Some(120.0),
+                ..Default::default()
+            },
+        ] {
+            let whole = condition(&rec, &opts).unwrap();
+            let win = windowed(&rec, &opts, 0.7);
+            assert_eq!(win.times, whole.times);
+            let (m, w) = (win.markers.unwrap(), whole.markers.unwrap());
+            assert_eq!(m.filled, w.filled);
+            let mut worst = 0.0f64;
+            for (a, b) in [
+                (&m.position, &w.position),
+                (&m.velocity, &w.velocity),
+                (&m.acceleration, &w.acceleration),
+            ] {
+                worst = worst.max(rel(a, b));
+            }
+            for (p, q) in win.plates.iter().zip(&whole.plates) {
+                worst = worst.max(rel(&p.force, &q.force));
+                worst = worst.max(rel(&p.moment, &q.moment));
+            }
+            eprintln!(
+                "markers+plates, rate {:?}: worst relative difference {worst:.3e}",
+                opts.rate
+            );
+            assert!(worst <= 1e-9, "windowed differs from whole by {worst:e}");
+            // Windows report gaps window by window; the same set.
+            let key = |g: &GapReport| (g.marker.clone(), g.start.to_bits());
+            let (mut a, mut b) = (win.gaps.clone(), whole.gaps.clone());
+            a.sort_by_key(key);
+            b.sort_by_key(key);
+            assert_eq!(a, b);
+        }
+    }
+
+    #[test]
+    fn windowed_poses_equal_the_whole_pass() {
+        // Identity as above for segment poses (the synthetic walk with 1 kHz plates):
+        // origins, velocities, accelerations, ω and α within 1e-9 of their peaks, and the
+        // quaternions with the whole pass's sign (carried across windows); measured 1.7e-13.
+        let subject = crate::recording::Subject {
+            stature: 1.75,
+            mass: 70.0,
+            sex: crate::recording::Sex::Male,
+        };
+        let model = crate::pipeline::load_model(None, &subject, "whole-body").unwrap();
+        let rec = crate::synth::walking_recording(
+            &model,
+            &crate::synth::WalkOptions {
+                duration: 4.0,
+                subject,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let opts = ConditionOptions::default();
+        let whole = condition(&rec, &opts).unwrap();
+        let win = windowed(&rec, &opts, 0.6);
+        assert_eq!(win.times, whole.times);
+        let (p, q) = (win.poses.unwrap(), whole.poses.unwrap());
+        let mut worst = 0.0f64;
+        for (a, b) in [
+            (&p.origin, &q.origin),
+            (&p.origin_velocity, &q.origin_velocity),
+            (&p.origin_acceleration, &q.origin_acceleration),
+            (&p.angular_velocity, &q.angular_velocity),
+            (&p.angular_acceleration, &q.angular_acceleration),
+        ] {
+            worst = worst.max(rel(a, b));
+        }
+        for (a, b) in p.rotation.iter().zip(&q.rotation) {
+            let d = (a.into_inner() - b.into_inner()).norm();
+            worst = worst.max(d);
+        }
+        for (a, b) in win.plates.iter().zip(&whole.plates) {
+            worst = worst.max(rel(&a.force, &b.force));
+        }
+        eprintln!("poses: worst relative difference {worst:.3e}");
+        assert!(worst <= 1e-9, "windowed differs from whole by {worst:e}");
+    }
 }
