@@ -197,6 +197,10 @@ struct ProcessArgs {
     /// Force-plate load threshold, N: below it a plate carries no load.
     #[arg(long, value_name = "N", default_value_t = 20.0)]
     plate_threshold: f64,
+    /// Conditioning window, s: the recording is processed window by window (memory does not
+    /// grow with its length); the result equals a whole-recording pass to round-off.
+    #[arg(long, value_name = "SECONDS", default_value_t = pipeline::DEFAULT_WINDOW_S)]
+    window: f64,
     /// Muscle tensions and energy (Eq. 10–32): `on` adds the muscle stage to the fold
     /// (tensions, active states, lengths, energy, recruitment quality); `off` keeps the cheaper
     /// inverse-dynamics-only run. Off by default while the stage's known issues are open.
@@ -539,6 +543,7 @@ fn process(a: ProcessArgs) -> anyhow::Result<u8> {
         cameras: a.cameras.clone(),
         scene: a.scene,
         kinematics: a.kinematics.options()?,
+        window: a.window,
     };
     let command_line: Vec<String> = std::env::args().collect();
     if let Some(out_dir) = &a.out_dir {

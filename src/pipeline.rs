@@ -73,7 +73,14 @@ pub struct ProcessOptions {
     pub scene: bool,
     /// Marker-based kinematics: protocol, calibration, inverse kinematics.
     pub kinematics: KinematicsOptions,
+    /// Length of the conditioning windows, s (`--window`): the recording is conditioned and
+    /// folded window by window on one clock, with overlaps that make the result equal to a
+    /// whole-signal pass to round-off, so memory does not grow with the recording's length.
+    pub window: f64,
 }
+
+/// Default [`ProcessOptions::window`], s.
+pub const DEFAULT_WINDOW_S: f64 = 60.0;
 
 impl Default for ProcessOptions {
     fn default() -> Self {
@@ -92,6 +99,7 @@ impl Default for ProcessOptions {
             cameras: None,
             scene: true,
             kinematics: KinematicsOptions::default(),
+            window: DEFAULT_WINDOW_S,
         }
     }
 }
@@ -265,63 +273,69 @@ pub fn process(
         false => None,
     };
 
-    // 2. Condition.
+    // 2. Condition, in windows of `opts.window` s on one global clock (a short recording is
+    // one window): each window's conditioned and fitted markers are written as it is made.
     progress.stage("conditioning", 0);
-    let cond = condition::condition(&rec, &opts.condition)?;
-    warnings.extend(cond.warnings.iter().cloned());
-
+    let mut source = WindowSource::new(&rec, opts, kin.as_ref())?;
+    warnings.extend(source.plan.warnings.iter().cloned());
+    let plan = &source.plan;
     let mut summary = Summary {
         input: input.to_path_buf(),
         output: output.to_path_buf(),
-        frames: cond.times.len(),
-        rate: cond.rate,
-        duration: cond.times.last().copied().unwrap_or(0.0)
-            - cond.times.first().copied().unwrap_or(0.0),
+        frames: plan.n,
+        rate: plan.rate,
+        duration: plan.time(plan.n - 1) - plan.time(0),
         channels: camera_channels.into_iter().collect(),
-        gaps_filled: cond.gaps.iter().filter(|g| g.filled).count(),
-        gaps_left: cond.gaps.iter().filter(|g| !g.filled).count(),
+        gaps_filled: 0,
+        gaps_left: 0,
         max_residual_force_bw: None,
         tension: None,
         kinematics: None,
         warnings: Vec::new(),
     };
-
-    progress.stage("writing", cond.times.len() as u64);
-    write_conditioned(&mut writer, &rec, &cond, &mut summary, progress)?;
-    let fitted = match &kin {
-        Some(k) => write_kinematics(&mut writer, &rec, &cond, k, &mut summary)?,
-        None => None,
-    };
+    progress.stage("writing", plan.n as u64);
+    let first = source
+        .next(&mut writer, &mut summary, &mut warnings, progress)?
+        .ok_or_else(|| Error::EmptyRecording {
+            path: input.to_path_buf(),
+            what: "no analysis instants to condition".into(),
+        })?;
 
     // 3. The fold over frames: inverse dynamics, muscle geometry, tensions and energy, the
     // scene — from the recorded or the fitted segment poses.
-    let model = match &cond.poses {
-        Some(poses) => {
-            let (subject, model) = match kin {
-                Some(k) => (k.subject, k.model),
+    let model = match &first.0.poses {
+        Some(_) => {
+            let (subject, model) = match &kin {
+                Some(k) => (k.subject, k.model.clone()),
                 None => {
                     let subject = resolve_subject(input, opts, &rec)?;
                     let model = load_model(opts.model_file.as_deref(), &subject, &opts.variant)?;
                     (subject, model)
                 }
             };
-            progress.stage("dynamics", cond.times.len() as u64);
+            progress.stage("dynamics", summary.frames as u64);
             fold_dynamics(
                 &mut writer,
                 &rec,
-                &cond,
-                poses,
+                first,
+                &mut source,
                 &model,
                 subject.stature,
                 opts,
-                fitted.as_ref(),
                 &mut summary,
                 &mut warnings,
                 progress,
             )?;
             Some(model)
         }
-        None => None,
+        None => {
+            // No segment motion: only the conditioned channels, window after window.
+            while source
+                .next(&mut writer, &mut summary, &mut warnings, progress)?
+                .is_some()
+            {}
+            None
+        }
     };
 
     writer.add_provenance(&provenance(input, opts, command_line, model.as_ref())?)?;
@@ -517,18 +531,16 @@ struct FittedMarkers {
     positions: Vec<nalgebra::Vector3<f64>>,
 }
 
-/// The kinematics channels: `/quality/kinematics` per marker frame (stamped at the marker
-/// sample it was solved at) and `/markers/fitted` (the calibrated markers at the conditioned
-/// poses, on the analysis clock), whose positions it returns.
-fn write_kinematics(
+/// The kinematics quality channel: `/quality/kinematics` per marker frame (stamped at the
+/// marker sample it was solved at).
+fn write_kinematics_quality(
     writer: &mut OutputWriter,
     rec: &Recording,
-    cond: &Conditioned,
     k: &KinematicsRun,
     summary: &mut Summary,
-) -> Result<Option<FittedMarkers>> {
+) -> Result<()> {
     let (Some(track), Some(poses)) = (rec.markers.as_ref(), rec.poses.as_ref()) else {
-        return Ok(None);
+        return Ok(());
     };
     let stripped = kin_stage::strip_subject_prefix(track);
     let track = stripped.as_ref().unwrap_or(track);
@@ -587,18 +599,36 @@ fn write_kinematics(
         .entry(channels::QUALITY_KINEMATICS.to_string())
         .or_default() += k.quality.frames.len() as u64;
     summary.kinematics = Some(k.summary.clone());
+    Ok(())
+}
 
-    // Fitted markers on the analysis clock, from the conditioned (filtered) poses.
+/// `/markers/fitted` for one window: the calibrated markers at the conditioned poses, on the
+/// analysis clock, whose positions it returns (for the scene). `ch` is created on the first
+/// window.
+fn write_fitted(
+    writer: &mut OutputWriter,
+    rec: &Recording,
+    cond: &Conditioned,
+    k: &KinematicsRun,
+    ch: &mut Option<io::ChannelId>,
+    summary: &mut Summary,
+) -> Result<Option<FittedMarkers>> {
     let Some(cp) = cond.poses.as_ref() else {
         return Ok(None);
     };
+    let model = &k.model;
+    let mut frame_poses = vec![nalgebra::Isometry3::identity(); model.segments.len()];
+    let mut json = JsonObject::new();
     let map = pose_map(model, cp)?;
     let np = cp.segments.len();
-    let ch = writer.add_channel(
-        channels::FITTED_MARKERS,
-        io::schema::MARKER_FRAME,
-        io::schema::MARKER_FRAME_SCHEMA,
-    )?;
+    let ch = match ch {
+        Some(c) => *c,
+        None => *ch.insert(writer.add_channel(
+            channels::FITTED_MARKERS,
+            io::schema::MARKER_FRAME,
+            io::schema::MARKER_FRAME_SCHEMA,
+        )?),
+    };
     let mut fitted = Vec::new();
     let mut all = FittedMarkers {
         names: k.markers.names.clone(),
@@ -675,25 +705,133 @@ fn resolve_subject(input: &Path, opts: &ProcessOptions, rec: &Recording) -> Resu
     Ok(subject)
 }
 
+/// The conditioned windows of a recording, made one after the other on one global clock
+/// ([`condition::condition_window`]); each window's conditioned (and fitted) markers and
+/// plates are written as it is made. Memory: one window and its overlap at a time.
+struct WindowSource<'a> {
+    rec: &'a Recording,
+    opts: &'a ConditionOptions,
+    plan: condition::ClockPlan,
+    overlap: f64,
+    /// The windows' clock ranges (a few per hour of recording).
+    windows: Vec<std::ops::Range<usize>>,
+    next: usize,
+    signs: condition::PoseSigns,
+    kin: Option<&'a KinematicsRun>,
+    ids: [Option<io::ChannelId>; 2],
+    fitted_id: Option<io::ChannelId>,
+}
+
+impl<'a> WindowSource<'a> {
+    fn new(
+        rec: &'a Recording,
+        opts: &'a ProcessOptions,
+        kin: Option<&'a KinematicsRun>,
+    ) -> Result<Self> {
+        let source = PathBuf::from(&rec.source);
+        let plan = condition::plan(&condition::PlanInput::of(rec, &source), &opts.condition)?;
+        let overlap = plan.overlap(&opts.condition)?;
+        if !(opts.window.is_finite() && opts.window > 0.0) {
+            return Err(Error::BadOption(format!(
+                "--window must be a positive number of seconds, not {}",
+                opts.window
+            )));
+        }
+        let windows = condition::windows(&plan, opts.window);
+        Ok(WindowSource {
+            rec,
+            opts: &opts.condition,
+            plan,
+            overlap,
+            windows,
+            next: 0,
+            signs: condition::PoseSigns::default(),
+            kin,
+            ids: [None, None],
+            fitted_id: None,
+        })
+    }
+
+    /// The global index of the first sample of each track within `[a, b]` s.
+    fn pose_start(&self, w: usize) -> usize {
+        match (self.windows.get(w), &self.rec.poses) {
+            (Some(keep), Some(p)) => {
+                let (a, b) = condition::slice_span(&self.plan, keep, self.overlap);
+                condition::resample::range_within(&p.times, a, b, 0.0).start
+            }
+            _ => 0,
+        }
+    }
+
+    /// Condition and write the next window; `None` after the last.
+    fn next(
+        &mut self,
+        writer: &mut OutputWriter,
+        summary: &mut Summary,
+        warnings: &mut Vec<Warning>,
+        progress: &dyn Progress,
+    ) -> Result<Option<(Conditioned, Option<FittedMarkers>)>> {
+        let w = self.next;
+        let Some(keep) = self.windows.get(w).cloned() else {
+            return Ok(None);
+        };
+        self.next += 1;
+        let (a, b) = condition::slice_span(&self.plan, &keep, self.overlap);
+        let (slice, start) = condition::slice_recording(self.rec, a, b);
+        let window = condition::Window {
+            keep,
+            start,
+            pose_signs: std::mem::take(&mut self.signs),
+            next_pose_at: self.pose_start(w + 1),
+        };
+        let (cond, signs) = condition::condition_window(&slice, self.opts, &self.plan, &window)?;
+        self.signs = signs;
+        summary.gaps_filled += cond.gaps.iter().filter(|g| g.filled).count();
+        summary.gaps_left += cond.gaps.iter().filter(|g| !g.filled).count();
+        for wn in &cond.warnings {
+            if !warnings.contains(wn) {
+                warnings.push(wn.clone());
+            }
+        }
+        write_conditioned(writer, self.rec, &cond, &mut self.ids, summary, progress)?;
+        let fitted = match self.kin {
+            Some(k) => {
+                if w == 0 {
+                    write_kinematics_quality(writer, self.rec, k, summary)?;
+                }
+                write_fitted(writer, self.rec, &cond, k, &mut self.fitted_id, summary)?
+            }
+            None => None,
+        };
+        Ok(Some((cond, fitted)))
+    }
+}
+
 /// Log time (ns) of an analysis-clock instant.
 fn log_time(rec: &Recording, t: f64) -> u64 {
     rec.t0_ns.saturating_add((t * 1e9).round().max(0.0) as u64)
 }
 
+/// Write one window's conditioned markers and plates; the channels are created on the first
+/// window (`ids`).
 fn write_conditioned(
     writer: &mut OutputWriter,
     rec: &Recording,
     cond: &Conditioned,
+    ids: &mut [Option<io::ChannelId>; 2],
     summary: &mut Summary,
     progress: &dyn Progress,
 ) -> Result<()> {
     let mut json = JsonObject::new();
     if let Some(m) = &cond.markers {
-        let ch = writer.add_channel(
-            channels::CONDITIONED_MARKERS,
-            io::schema::CONDITIONED_MARKERS,
-            io::schema::CONDITIONED_MARKERS_SCHEMA,
-        )?;
+        let ch = match ids[0] {
+            Some(c) => c,
+            None => *ids[0].insert(writer.add_channel(
+                channels::CONDITIONED_MARKERS,
+                io::schema::CONDITIONED_MARKERS,
+                io::schema::CONDITIONED_MARKERS_SCHEMA,
+            )?),
+        };
         let n = m.names.len();
         for (k, &t) in cond.times.iter().enumerate() {
             json.clear();
@@ -720,11 +858,14 @@ fn write_conditioned(
             .or_default() += cond.times.len() as u64;
     }
     if !cond.plates.is_empty() {
-        let ch = writer.add_channel(
-            channels::CONDITIONED_PLATES,
-            io::schema::CONDITIONED_WRENCHES,
-            io::schema::CONDITIONED_WRENCHES_SCHEMA,
-        )?;
+        let ch = match ids[1] {
+            Some(c) => c,
+            None => *ids[1].insert(writer.add_channel(
+                channels::CONDITIONED_PLATES,
+                io::schema::CONDITIONED_WRENCHES,
+                io::schema::CONDITIONED_WRENCHES_SCHEMA,
+            )?),
+        };
         for (k, &t) in cond.times.iter().enumerate() {
             json.clear();
             for p in &cond.plates {
@@ -817,17 +958,20 @@ fn pose_map(model: &Model, poses: &ConditionedPoses) -> Result<Vec<usize>> {
 fn fold_dynamics(
     writer: &mut OutputWriter,
     rec: &Recording,
-    cond: &Conditioned,
-    poses: &ConditionedPoses,
+    first: (Conditioned, Option<FittedMarkers>),
+    source: &mut WindowSource,
     model: &Model,
     stature: f64,
     opts: &ProcessOptions,
-    fitted: Option<&FittedMarkers>,
     summary: &mut Summary,
     warnings: &mut Vec<Warning>,
     progress: &dyn Progress,
 ) -> Result<()> {
+    let Some(poses) = first.0.poses.as_ref() else {
+        return Ok(());
+    };
     let map = pose_map(model, poses)?;
+    let cond = &first.0;
     let np = poses.segments.len();
     // Plates with geometry; a plate without geometry cannot be placed on the body.
     // Each with the model segment it is fixed to, if the geometry names one.
@@ -1001,46 +1145,56 @@ fn fold_dynamics(
     let mut max_residual: f64 = 0.0;
     let mut shared_plate_warned = false;
 
-    for (k, &t) in cond.times.iter().enumerate() {
-        let time = log_time(rec, t);
-        for (i, &p) in map.iter().enumerate() {
-            let j = k * np + p;
-            motion[i] = SegmentMotion {
-                rotation: poses.rotation[j].to_rotation_matrix().into_inner(),
-                origin: poses.origin[j],
-                omega: poses.angular_velocity[j],
-                alpha: poses.angular_acceleration[j],
-                origin_acc: poses.origin_acceleration[j],
-            };
-        }
-        loads.clear();
-        for &(c, geom, _) in &plates {
-            let p = &cond.plates[c];
-            if let Some(load) =
-                dynamics::plate_load(c, geom, &p.force[k], &p.moment[k], opts.plate_threshold)?
-            {
-                loads.push(load);
+    // Window after window; the stages' state (muscle state, warm starts, cumulative energy,
+    // the largest residual) carries over, as the frames come in time order.
+    let mut frames: u64 = 0;
+    let mut current = Some(first);
+    while let Some((cond, fitted)) = current.take() {
+        let fitted = fitted.as_ref();
+        let Some(poses) = cond.poses.as_ref() else {
+            break;
+        };
+        frames += cond.times.len() as u64;
+        for (k, &t) in cond.times.iter().enumerate() {
+            let time = log_time(rec, t);
+            for (i, &p) in map.iter().enumerate() {
+                let j = k * np + p;
+                motion[i] = SegmentMotion {
+                    rotation: poses.rotation[j].to_rotation_matrix().into_inner(),
+                    origin: poses.origin[j],
+                    omega: poses.angular_velocity[j],
+                    alpha: poses.angular_acceleration[j],
+                    origin_acc: poses.origin_acceleration[j],
+                };
             }
-        }
-        dynamics::assign_plates_to_feet(
-            model,
-            &motion,
-            &feet,
-            &loads,
-            &mut external,
-            &mut distances,
-        )?;
-        // A plate fixed to a segment loads that segment, wherever its CoP is.
-        for (w, load) in external.iter_mut().zip(&loads) {
-            if let Some(&(_, _, Some(seg))) = plates.iter().find(|p| p.0 == load.plate) {
-                w.segment = seg;
+            loads.clear();
+            for &(c, geom, _) in &plates {
+                let p = &cond.plates[c];
+                if let Some(load) =
+                    dynamics::plate_load(c, geom, &p.force[k], &p.moment[k], opts.plate_threshold)?
+                {
+                    loads.push(load);
+                }
             }
-        }
-        if !shared_plate_warned {
-            for (a, wa) in external.iter().enumerate() {
-                if external[a + 1..].iter().any(|wb| wb.segment == wa.segment) {
-                    shared_plate_warned = true;
-                    warnings.push(Warning {
+            dynamics::assign_plates_to_feet(
+                model,
+                &motion,
+                &feet,
+                &loads,
+                &mut external,
+                &mut distances,
+            )?;
+            // A plate fixed to a segment loads that segment, wherever its CoP is.
+            for (w, load) in external.iter_mut().zip(&loads) {
+                if let Some(&(_, _, Some(seg))) = plates.iter().find(|p| p.0 == load.plate) {
+                    w.segment = seg;
+                }
+            }
+            if !shared_plate_warned {
+                for (a, wa) in external.iter().enumerate() {
+                    if external[a + 1..].iter().any(|wb| wb.segment == wa.segment) {
+                        shared_plate_warned = true;
+                        warnings.push(Warning {
                         topic: Some(channels::PLATE_LOADS.into()),
                         time_s: Some(t),
                         message: format!(
@@ -1048,209 +1202,211 @@ fn fold_dynamics(
                             model.segments[wa.segment].name
                         ),
                     });
-                    break;
+                        break;
+                    }
                 }
             }
-        }
-        dynamics::inverse_dynamics(model, &motion, &external, &mut frame)?;
+            dynamics::inverse_dynamics(model, &motion, &external, &mut frame)?;
 
-        json.clear();
-        for (j, joint) in model.joints.iter().enumerate() {
-            let l = &frame.joints[j];
-            json.open(&joint.name);
-            for a in Axis::ALL {
-                json.num(a.name(), l.angles[a as usize]);
-            }
-            json.close();
-        }
-        writer.write(ch_angle, time, json.finish().as_bytes())?;
-
-        json.clear();
-        for (j, joint) in model.joints.iter().enumerate() {
-            json.vec3(&joint.name, &frame.joints[j].force);
-        }
-        writer.write(ch_force, time, json.finish().as_bytes())?;
-
-        json.clear();
-        for (j, joint) in model.joints.iter().enumerate() {
-            let l = &frame.joints[j];
-            json.open(&joint.name);
-            for a in Axis::ALL {
-                json.num(a.name(), l.torque_axes[a as usize]);
-            }
-            json.vec3("lab", &l.torque).close();
-        }
-        writer.write(ch_torque, time, json.finish().as_bytes())?;
-
-        for (ch, pick) in [(ch_passive, true), (ch_muscle, false)] {
             json.clear();
             for (j, joint) in model.joints.iter().enumerate() {
                 let l = &frame.joints[j];
-                let v = if pick { &l.passive } else { &l.muscular };
                 json.open(&joint.name);
                 for a in Axis::ALL {
-                    json.num(a.name(), v[a as usize]);
+                    json.num(a.name(), l.angles[a as usize]);
                 }
                 json.close();
             }
-            writer.write(ch, time, json.finish().as_bytes())?;
-        }
+            writer.write(ch_angle, time, json.finish().as_bytes())?;
 
-        json.clear();
-        for &(c, _, _) in &plates {
-            let name = &cond.plates[c].plate;
-            match loads.iter().position(|l| l.plate == c) {
-                Some(i) => {
-                    json.open(name)
-                        .bool("loaded", true)
-                        .vec3("force", &loads[i].force)
-                        .vec3("cop", &loads[i].cop)
-                        .num("free_moment", loads[i].free_moment)
-                        .str("segment", &model.segments[external[i].segment].name)
-                        .num("distance", distances[i])
-                        .close();
-                }
-                None => {
-                    json.open(name).bool("loaded", false).close();
-                }
-            }
-        }
-        writer.write(ch_loads, time, json.finish().as_bytes())?;
-
-        let r = &frame.residual;
-        let force_bw = r.force.norm() / body_weight;
-        max_residual = max_residual.max(force_bw);
-        json.clear();
-        json.open("residual")
-            .vec3("force", &r.force)
-            .vec3("moment", &r.moment)
-            .num("force_bw", force_bw)
-            .num("moment_bwh", r.moment.norm() / (body_weight * stature))
-            .close();
-        writer.write(ch_quality, time, json.finish().as_bytes())?;
-
-        if geometry.is_some() || tension.is_some() {
-            for (pose, m) in poses_lab.iter_mut().zip(&motion) {
-                *pose = nalgebra::Isometry3::from_parts(
-                    m.origin.into(),
-                    nalgebra::UnitQuaternion::from_matrix(&m.rotation),
-                );
-            }
-        }
-        if let (Some(stage), Some(ch)) = (tension.as_mut(), tension_channels) {
-            let tf = stage.step(t, &poses_lab, &frame)?;
-            let names = &model.muscles;
-            for (c, values) in [(ch[0], &tf.tension), (ch[1], &tf.q)] {
-                json.clear();
-                for (m, v) in names.iter().zip(values.iter()) {
-                    json.num(&m.name, *v);
-                }
-                writer.write(c, time, json.finish().as_bytes())?;
-            }
-            json.clear();
-            for (i, m) in names.iter().enumerate() {
-                json.open(&m.name)
-                    .num("length", tf.mt_length[i])
-                    .num("fibre_length", tf.fibre_length[i])
-                    .num("contractile_length", tf.ce_length[i])
-                    .num("contractile_velocity", tf.ce_velocity[i])
-                    .close();
-            }
-            writer.write(ch[2], time, json.finish().as_bytes())?;
-            json.clear();
-            for (i, m) in names.iter().enumerate() {
-                let e = &tf.energy[i];
-                json.open(&m.name)
-                    .num("maintenance", e.maintenance)
-                    .num("shortening", e.shortening)
-                    .num("work", e.work)
-                    .close();
-            }
-            writer.write(ch[3], time, json.finish().as_bytes())?;
-            json.clear();
-            json.open("rate")
-                .num("total", tf.total_rate)
-                .num("per_kg", tf.total_rate_per_kg)
-                .num("muscles", tf.muscle_rate)
-                .num("basal", tf.basal_rate)
-                .close();
-            json.open("cumulative")
-                .num("total", tf.energy_total)
-                .num("per_kg", tf.energy_total_per_kg)
-                .close();
-            writer.write(ch[4], time, json.finish().as_bytes())?;
             json.clear();
             for (j, joint) in model.joints.iter().enumerate() {
+                json.vec3(&joint.name, &frame.joints[j].force);
+            }
+            writer.write(ch_force, time, json.finish().as_bytes())?;
+
+            json.clear();
+            for (j, joint) in model.joints.iter().enumerate() {
+                let l = &frame.joints[j];
                 json.open(&joint.name);
                 for a in Axis::ALL {
-                    json.num(a.name(), tf.joint_muscle[j][a as usize]);
+                    json.num(a.name(), l.torque_axes[a as usize]);
                 }
-                json.close();
+                json.vec3("lab", &l.torque).close();
             }
-            writer.write(ch[5], time, json.finish().as_bytes())?;
-            json.clear();
-            for ((group, dof_names), g) in group_info.iter().zip(&tf.groups) {
-                json.open(group)
-                    .str("status", status_name(g.status))
-                    .num("iterations", g.iterations as f64)
-                    .num("kkt_residual", g.kkt_residual)
-                    .open("reserve");
-                for (name, r) in dof_names.iter().zip(&g.reserve) {
-                    json.num(name, *r);
-                }
-                json.close().close();
-            }
-            writer.write(ch[6], time, json.finish().as_bytes())?;
-        }
-        if let (Some(g), Some(gf), Some((ch_len, ch_lever))) =
-            (&geometry, geo_frame.as_mut(), geo_channels)
-        {
-            g.compute(&poses_lab, gf)?;
-            json.clear();
-            for (i, muscle) in model.muscles.iter().enumerate() {
-                json.num(&muscle.name, gf.lengths[i]);
-            }
-            writer.write(ch_len, time, json.finish().as_bytes())?;
-            json.clear();
-            for (i, muscle) in model.muscles.iter().enumerate() {
-                json.open(&muscle.name);
-                for l in gf.levers_of(i) {
-                    json.open(&model.joints[l.joint].name);
+            writer.write(ch_torque, time, json.finish().as_bytes())?;
+
+            for (ch, pick) in [(ch_passive, true), (ch_muscle, false)] {
+                json.clear();
+                for (j, joint) in model.joints.iter().enumerate() {
+                    let l = &frame.joints[j];
+                    let v = if pick { &l.passive } else { &l.muscular };
+                    json.open(&joint.name);
                     for a in Axis::ALL {
-                        json.num(a.name(), l.axes[a as usize]);
+                        json.num(a.name(), v[a as usize]);
                     }
                     json.close();
                 }
-                json.close();
+                writer.write(ch, time, json.finish().as_bytes())?;
             }
-            writer.write(ch_lever, time, json.finish().as_bytes())?;
-        }
-        // The Foxglove scene (Fig. 6) of this frame, from the same poses, loads and tensions.
-        if let Some(sc) = scene.as_mut() {
-            let measured = cond.markers.as_ref().map(|m| crate::scene::Markers {
-                names: &m.names,
-                positions: &m.position[k * m.names.len()..(k + 1) * m.names.len()],
-            });
-            let frame = crate::scene::SceneFrame {
-                time_ns: time,
-                poses: &[],
-                measured,
-                fitted: fitted.map(|m| crate::scene::Markers {
+
+            json.clear();
+            for &(c, _, _) in &plates {
+                let name = &cond.plates[c].plate;
+                match loads.iter().position(|l| l.plate == c) {
+                    Some(i) => {
+                        json.open(name)
+                            .bool("loaded", true)
+                            .vec3("force", &loads[i].force)
+                            .vec3("cop", &loads[i].cop)
+                            .num("free_moment", loads[i].free_moment)
+                            .str("segment", &model.segments[external[i].segment].name)
+                            .num("distance", distances[i])
+                            .close();
+                    }
+                    None => {
+                        json.open(name).bool("loaded", false).close();
+                    }
+                }
+            }
+            writer.write(ch_loads, time, json.finish().as_bytes())?;
+
+            let r = &frame.residual;
+            let force_bw = r.force.norm() / body_weight;
+            max_residual = max_residual.max(force_bw);
+            json.clear();
+            json.open("residual")
+                .vec3("force", &r.force)
+                .vec3("moment", &r.moment)
+                .num("force_bw", force_bw)
+                .num("moment_bwh", r.moment.norm() / (body_weight * stature))
+                .close();
+            writer.write(ch_quality, time, json.finish().as_bytes())?;
+
+            if geometry.is_some() || tension.is_some() {
+                for (pose, m) in poses_lab.iter_mut().zip(&motion) {
+                    *pose = nalgebra::Isometry3::from_parts(
+                        m.origin.into(),
+                        nalgebra::UnitQuaternion::from_matrix(&m.rotation),
+                    );
+                }
+            }
+            if let (Some(stage), Some(ch)) = (tension.as_mut(), tension_channels) {
+                let tf = stage.step(t, &poses_lab, &frame)?;
+                let names = &model.muscles;
+                for (c, values) in [(ch[0], &tf.tension), (ch[1], &tf.q)] {
+                    json.clear();
+                    for (m, v) in names.iter().zip(values.iter()) {
+                        json.num(&m.name, *v);
+                    }
+                    writer.write(c, time, json.finish().as_bytes())?;
+                }
+                json.clear();
+                for (i, m) in names.iter().enumerate() {
+                    json.open(&m.name)
+                        .num("length", tf.mt_length[i])
+                        .num("fibre_length", tf.fibre_length[i])
+                        .num("contractile_length", tf.ce_length[i])
+                        .num("contractile_velocity", tf.ce_velocity[i])
+                        .close();
+                }
+                writer.write(ch[2], time, json.finish().as_bytes())?;
+                json.clear();
+                for (i, m) in names.iter().enumerate() {
+                    let e = &tf.energy[i];
+                    json.open(&m.name)
+                        .num("maintenance", e.maintenance)
+                        .num("shortening", e.shortening)
+                        .num("work", e.work)
+                        .close();
+                }
+                writer.write(ch[3], time, json.finish().as_bytes())?;
+                json.clear();
+                json.open("rate")
+                    .num("total", tf.total_rate)
+                    .num("per_kg", tf.total_rate_per_kg)
+                    .num("muscles", tf.muscle_rate)
+                    .num("basal", tf.basal_rate)
+                    .close();
+                json.open("cumulative")
+                    .num("total", tf.energy_total)
+                    .num("per_kg", tf.energy_total_per_kg)
+                    .close();
+                writer.write(ch[4], time, json.finish().as_bytes())?;
+                json.clear();
+                for (j, joint) in model.joints.iter().enumerate() {
+                    json.open(&joint.name);
+                    for a in Axis::ALL {
+                        json.num(a.name(), tf.joint_muscle[j][a as usize]);
+                    }
+                    json.close();
+                }
+                writer.write(ch[5], time, json.finish().as_bytes())?;
+                json.clear();
+                for ((group, dof_names), g) in group_info.iter().zip(&tf.groups) {
+                    json.open(group)
+                        .str("status", status_name(g.status))
+                        .num("iterations", g.iterations as f64)
+                        .num("kkt_residual", g.kkt_residual)
+                        .open("reserve");
+                    for (name, r) in dof_names.iter().zip(&g.reserve) {
+                        json.num(name, *r);
+                    }
+                    json.close().close();
+                }
+                writer.write(ch[6], time, json.finish().as_bytes())?;
+            }
+            if let (Some(g), Some(gf), Some((ch_len, ch_lever))) =
+                (&geometry, geo_frame.as_mut(), geo_channels)
+            {
+                g.compute(&poses_lab, gf)?;
+                json.clear();
+                for (i, muscle) in model.muscles.iter().enumerate() {
+                    json.num(&muscle.name, gf.lengths[i]);
+                }
+                writer.write(ch_len, time, json.finish().as_bytes())?;
+                json.clear();
+                for (i, muscle) in model.muscles.iter().enumerate() {
+                    json.open(&muscle.name);
+                    for l in gf.levers_of(i) {
+                        json.open(&model.joints[l.joint].name);
+                        for a in Axis::ALL {
+                            json.num(a.name(), l.axes[a as usize]);
+                        }
+                        json.close();
+                    }
+                    json.close();
+                }
+                writer.write(ch_lever, time, json.finish().as_bytes())?;
+            }
+            // The Foxglove scene (Fig. 6) of this frame, from the same poses, loads and tensions.
+            if let Some(sc) = scene.as_mut() {
+                let measured = cond.markers.as_ref().map(|m| crate::scene::Markers {
                     names: &m.names,
-                    positions: &m.positions[k * m.names.len()..(k + 1) * m.names.len()],
-                }),
-                loads: &loads,
-                muscle_points: None,
-                tensions: tension.as_ref().map(|st| st.frame().tension.as_slice()),
-            };
-            sc.write_frame(writer, &motion, frame)?;
+                    positions: &m.position[k * m.names.len()..(k + 1) * m.names.len()],
+                });
+                let frame = crate::scene::SceneFrame {
+                    time_ns: time,
+                    poses: &[],
+                    measured,
+                    fitted: fitted.map(|m| crate::scene::Markers {
+                        names: &m.names,
+                        positions: &m.positions[k * m.names.len()..(k + 1) * m.names.len()],
+                    }),
+                    loads: &loads,
+                    muscle_points: None,
+                    tensions: tension.as_ref().map(|st| st.frame().tension.as_slice()),
+                };
+                sc.write_frame(writer, &motion, frame)?;
+            }
+            progress.advance(1);
         }
-        progress.advance(1);
+        current = source.next(writer, summary, warnings, progress)?;
     }
     if let Some(sc) = &scene {
         sc.count(&mut summary.channels);
     }
-    let n = cond.times.len() as u64;
+    let n = frames;
     for topic in [
         channels::JOINT_ANGLE,
         channels::JOINT_FORCE,
