@@ -246,9 +246,19 @@ pub fn process(
     // better said before minutes of work.
     let mut writer = OutputWriter::create(output, Some(input))?;
 
-    // 1. Read.
+    // 1. Read: in time windows (bounded memory, `io::window`) when the segment motion is
+    // recorded or there are no markers — else whole, for the inverse kinematics and camera
+    // reconstruction, which still take whole tracks.
     progress.stage("reading", 0);
-    let mut rec = io::read_recording(input, &opts.topics)?;
+    let source_opt = opts.kinematics.source.as_str();
+    let reader = io::window::WindowedReader::open(input, &opts.topics, |r| {
+        let no_ik = !r.markers || source_opt == "poses" || (r.poses && source_opt != "markers");
+        no_ik && !r.cameras && opts.cameras.is_none()
+    })?;
+    let mut rec = match &reader {
+        Some(r) => r.recording.clone(),
+        None => io::read_recording(input, &opts.topics)?,
+    };
     // 1b. Camera observations and no 3-D markers (issue 9): reconstruct the markers first;
     // everything downstream reads them as any marker input.
     let mut camera_channels = Vec::new();
@@ -276,7 +286,7 @@ pub fn process(
     // 2. Condition, in windows of `opts.window` s on one global clock (a short recording is
     // one window): each window's conditioned and fitted markers are written as it is made.
     progress.stage("conditioning", 0);
-    let mut source = WindowSource::new(&rec, opts, kin.as_ref())?;
+    let mut source = WindowSource::new(&rec, opts, kin.as_ref(), reader.as_ref())?;
     warnings.extend(source.plan.warnings.iter().cloned());
     let plan = &source.plan;
     let mut summary = Summary {
@@ -718,6 +728,8 @@ struct WindowSource<'a> {
     next: usize,
     signs: condition::PoseSigns,
     kin: Option<&'a KinematicsRun>,
+    /// Where slices come from: the file, window by window, or `rec` in memory.
+    reader: Option<&'a io::window::WindowedReader>,
     ids: [Option<io::ChannelId>; 2],
     fitted_id: Option<io::ChannelId>,
 }
@@ -727,9 +739,35 @@ impl<'a> WindowSource<'a> {
         rec: &'a Recording,
         opts: &'a ProcessOptions,
         kin: Option<&'a KinematicsRun>,
+        reader: Option<&'a io::window::WindowedReader>,
     ) -> Result<Self> {
         let source = PathBuf::from(&rec.source);
-        let plan = condition::plan(&condition::PlanInput::of(rec, &source), &opts.condition)?;
+        let input = match reader {
+            None => condition::PlanInput::of(rec, &source),
+            Some(r) => condition::PlanInput {
+                source: &source,
+                markers: r
+                    .recording
+                    .markers
+                    .as_ref()
+                    .zip(r.markers.as_ref())
+                    .map(|(m, i)| (m.topic.as_str(), i as &dyn condition::SampleTimes)),
+                plates: r
+                    .recording
+                    .plates
+                    .iter()
+                    .zip(&r.plates)
+                    .map(|(p, i)| (p.topic.as_str(), i as &dyn condition::SampleTimes))
+                    .collect(),
+                poses: r
+                    .recording
+                    .poses
+                    .as_ref()
+                    .zip(r.poses.as_ref())
+                    .map(|(p, i)| (p.topic.as_str(), i as &dyn condition::SampleTimes)),
+            },
+        };
+        let plan = condition::plan(&input, &opts.condition)?;
         let overlap = plan.overlap(&opts.condition)?;
         if !(opts.window.is_finite() && opts.window > 0.0) {
             return Err(Error::BadOption(format!(
@@ -747,19 +785,22 @@ impl<'a> WindowSource<'a> {
             next: 0,
             signs: condition::PoseSigns::default(),
             kin,
+            reader,
             ids: [None, None],
             fitted_id: None,
         })
     }
 
-    /// The global index of the first sample of each track within `[a, b]` s.
+    /// The whole-track index of window `w`'s first pose sample.
     fn pose_start(&self, w: usize) -> usize {
-        match (self.windows.get(w), &self.rec.poses) {
-            (Some(keep), Some(p)) => {
-                let (a, b) = condition::slice_span(&self.plan, keep, self.overlap);
-                condition::resample::range_within(&p.times, a, b, 0.0).start
-            }
-            _ => 0,
+        let Some(keep) = self.windows.get(w) else {
+            return 0;
+        };
+        let (a, b) = condition::slice_span(&self.plan, keep, self.overlap);
+        match (self.reader, &self.rec.poses) {
+            (Some(r), _) => r.poses.as_ref().map_or(0, |i| i.count_before(a)),
+            (None, Some(p)) => condition::resample::range_within(&p.times, a, b, 0.0).start,
+            (None, None) => 0,
         }
     }
 
@@ -777,7 +818,16 @@ impl<'a> WindowSource<'a> {
         };
         self.next += 1;
         let (a, b) = condition::slice_span(&self.plan, &keep, self.overlap);
-        let (slice, start) = condition::slice_recording(self.rec, a, b);
+        let (slice, start) = match self.reader {
+            Some(r) => r.slice(a, b)?,
+            None => condition::slice_recording(self.rec, a, b),
+        };
+        for wn in &slice.warnings {
+            // The reader's warnings of this window's messages (reordering, duplicates).
+            if !warnings.contains(wn) {
+                warnings.push(wn.clone());
+            }
+        }
         let window = condition::Window {
             keep,
             start,

@@ -259,3 +259,50 @@ fn windowed_output_is_deterministic() {
     run(&input, &b, &opts);
     assert!(std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap());
 }
+
+/// Rewrite an MCAP without chunks, summary or indexes (a streamed recording), metadata kept.
+fn unindexed_copy(input: &Path, output: &Path) {
+    let bytes = std::fs::read(input).unwrap();
+    let opts = mcap::WriteOptions::new()
+        .use_chunks(false)
+        .emit_summary_records(false)
+        .emit_summary_offsets(false)
+        .emit_message_indexes(false)
+        .emit_chunk_indexes(false)
+        .emit_statistics(false)
+        .emit_metadata_indexes(false);
+    let mut w = opts
+        .create(std::io::BufWriter::new(
+            std::fs::File::create(output).unwrap(),
+        ))
+        .unwrap();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        w.write(&m.unwrap()).unwrap();
+    }
+    for (name, kv) in bodyload::io::read_metadata(input).unwrap() {
+        w.write_metadata(&mcap::records::Metadata { name, metadata: kv })
+            .unwrap();
+    }
+    w.finish().unwrap();
+}
+
+#[test]
+fn unindexed_recording_streams_to_the_same_result() {
+    // Identity: the same messages in a chunked, indexed file and in an unchunked file without
+    // summary or indexes are read by the same windowed reader (block map from the scan, not
+    // the index), so the outputs agree exactly (0 difference) in 0.7 s windows.
+    let d = tempfile::tempdir().unwrap();
+    let input = synth(d.path(), "walking", 3.0);
+    let flat = d.path().join("flat.mcap");
+    unindexed_copy(&input, &flat);
+    let opts = ProcessOptions {
+        window: 0.7,
+        ..Default::default()
+    };
+    let (a, b) = (d.path().join("a.mcap"), d.path().join("b.mcap"));
+    run(&input, &a, &opts);
+    run(&flat, &b, &opts);
+    let (diff, at, n, _) = worst_relative_difference(&a, &b, &[]);
+    assert!(n > 1000);
+    assert_eq!(diff, 0.0, "{at}");
+}

@@ -19,6 +19,7 @@ mod read;
 pub mod ros;
 mod scan;
 pub mod schema;
+pub mod window;
 mod write;
 
 pub use inspect::{

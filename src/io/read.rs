@@ -76,6 +76,19 @@ pub fn read_recording(path: &Path, opts: &ReadOptions) -> Result<Recording> {
         });
     }
     let t0_ns = sc.messages.iter().map(|m| m.log_time).min().unwrap_or(0);
+    decode_scan(&sc, opts, t0_ns, true)
+}
+
+/// Decode the messages of a scan into a recording whose `t = 0` is log time `t0_ns`; with
+/// `metadata`, its metadata records too. Shared by [`read_recording`] and the windowed reader
+/// (`super::window`), which decodes one time window's messages at a time.
+pub(super) fn decode_scan(
+    sc: &Scan,
+    opts: &ReadOptions,
+    t0_ns: u64,
+    metadata: bool,
+) -> Result<Recording> {
+    let path = sc.path.as_path();
     let ctx = Ctx {
         path: path.to_path_buf(),
         t0_ns,
@@ -89,24 +102,24 @@ pub fn read_recording(path: &Path, opts: &ReadOptions) -> Result<Recording> {
 
     // Markers.
     let marker_topics = select(
-        &sc,
+        sc,
         opts.marker_topic.as_deref(),
         schema::MARKER_FRAME,
         "marker",
     )?;
     if let Some(topic) = one_of(path, &marker_topics, schema::topics::MARKERS, "marker")? {
-        let msgs = messages_on(&sc, &ctx, &topic, &mut rec.warnings)?;
+        let msgs = messages_on(sc, &ctx, &topic, &mut rec.warnings)?;
         rec.markers = Some(decode_markers(&ctx, &topic, &msgs)?);
     }
 
     // Plates.
     let plate_topics: Vec<String> = if opts.plate_topics.is_empty() {
-        select(&sc, None, schema::FORCE_PLATE_SAMPLE, "force plate")?
+        select(sc, None, schema::FORCE_PLATE_SAMPLE, "force plate")?
     } else {
         let mut v = Vec::new();
         for t in &opts.plate_topics {
             v.extend(select(
-                &sc,
+                sc,
                 Some(t),
                 schema::FORCE_PLATE_SAMPLE,
                 "force plate",
@@ -115,7 +128,7 @@ pub fn read_recording(path: &Path, opts: &ReadOptions) -> Result<Recording> {
         v
     };
     for topic in &plate_topics {
-        let msgs = messages_on(&sc, &ctx, topic, &mut rec.warnings)?;
+        let msgs = messages_on(sc, &ctx, topic, &mut rec.warnings)?;
         rec.plates
             .extend(decode_plates(&ctx, topic, &msgs, &mut rec.warnings)?);
     }
@@ -123,7 +136,7 @@ pub fn read_recording(path: &Path, opts: &ReadOptions) -> Result<Recording> {
     // Poses. Found by schema, only JSON channels count: Foxglove recordings often carry
     // protobuf or CDR transforms (/tf), which are not bodyload's segment poses.
     let mut pose_topics = select(
-        &sc,
+        sc,
         opts.pose_topic.as_deref(),
         schema::FRAME_TRANSFORMS,
         "pose",
@@ -149,14 +162,14 @@ pub fn read_recording(path: &Path, opts: &ReadOptions) -> Result<Recording> {
         });
     }
     if let Some(topic) = one_of(path, &pose_topics, schema::topics::POSES, "segment-pose")? {
-        let msgs = messages_on(&sc, &ctx, &topic, &mut rec.warnings)?;
+        let msgs = messages_on(sc, &ctx, &topic, &mut rec.warnings)?;
         rec.poses = Some(decode_poses(&ctx, &topic, &msgs)?);
     }
 
     // Camera observations (issue 9): decoded by crate::cameras, reconstructed in the pipeline.
     let mut cameras = crate::cameras::file::ObservationDecoder::default();
-    for topic in select(&sc, None, schema::CAMERA_OBSERVATION, "camera")? {
-        for m in messages_on(&sc, &ctx, &topic, &mut rec.warnings)? {
+    for topic in select(sc, None, schema::CAMERA_OBSERVATION, "camera")? {
+        for m in messages_on(sc, &ctx, &topic, &mut rec.warnings)? {
             let v = parse_json(&ctx, &topic, m)?;
             cameras
                 .push(&topic, ctx.t(m.log_time), &v)
@@ -171,7 +184,9 @@ pub fn read_recording(path: &Path, opts: &ReadOptions) -> Result<Recording> {
     rec.cameras = cameras.finish();
 
     // Metadata.
-    apply_metadata(path, &mut rec, &sc.metadata)?;
+    if metadata {
+        apply_metadata(path, &mut rec, &sc.metadata)?;
+    }
     Ok(rec)
 }
 

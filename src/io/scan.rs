@@ -14,8 +14,9 @@
 //! writing, decoded numbers may be wrong with no other sign, and loads computed from them would
 //! be silently wrong. `inspect` (a diagnostic) reports the same as a warning and goes on.
 //!
-//! Memory: the scan streams the file (a record at a time) but keeps every message's payload;
-//! bounded-memory reading of long recordings is a later stage's work.
+//! Memory: [`scan`] streams the file (a record at a time) but keeps every message's payload;
+//! [`scan_with`] hands them over record by record instead, and [`read_block`] re-reads one
+//! byte range (bounded-memory reading, `crate::io::window`).
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::io::{BufReader, Read};
@@ -89,6 +90,8 @@ pub(crate) struct Scan {
     pub warnings: Vec<Warning>,
     /// Messages whose channel id no Channel record defines, by id.
     pub orphans: BTreeMap<u16, usize>,
+    /// Messages handed to a [`scan_with`] drain, and their earliest and latest log times.
+    pub drained: (usize, u64, u64),
 }
 
 impl Scan {
@@ -169,6 +172,16 @@ struct Cut {
 
 /// Scan the whole file.
 pub(crate) fn scan(path: &Path, crc: CrcPolicy) -> Result<Scan> {
+    scan_with(path, crc, None)
+}
+
+/// Receives the messages of each top-level record (a chunk, or a message) as the scan meets
+/// them: the scan, the record's byte offset and length, its messages (file order).
+pub(crate) type Drain<'a> = &'a mut dyn FnMut(&Scan, u64, u64, Vec<RawMessage>) -> Result<()>;
+
+/// Scan the whole file; with `drain`, messages are handed over record by record and not
+/// kept (bounded-memory first pass of [`crate::io::window`]).
+pub(crate) fn scan_with(path: &Path, crc: CrcPolicy, mut drain: Option<Drain>) -> Result<Scan> {
     let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     let file_size = file.metadata().map_err(|e| Error::io(path, e))?.len();
     let mut r = BufReader::with_capacity(1 << 16, file);
@@ -332,6 +345,21 @@ pub(crate) fn scan(path: &Path, crc: CrcPolicy) -> Result<Scan> {
             // Summary repeats, indexes, private and future records: nothing to read here.
             _ => {}
         }
+        if let Some(d) = drain.as_mut() {
+            if !s.messages.is_empty() {
+                let batch = std::mem::take(&mut s.messages);
+                let (n, lo, hi) = &mut s.drained;
+                if *n == 0 {
+                    (*lo, *hi) = (u64::MAX, 0);
+                }
+                *n += batch.len();
+                for m in &batch {
+                    *lo = (*lo).min(m.log_time);
+                    *hi = (*hi).max(m.log_time);
+                }
+                d(&s, offset, 9 + len, batch)?;
+            }
+        }
         offset += 9 + len;
     }
 
@@ -347,10 +375,33 @@ pub(crate) fn scan(path: &Path, crc: CrcPolicy) -> Result<Scan> {
     });
     s.orphans = orphans;
     if let Some(c) = cut {
-        let n = s.messages.len();
+        let n = s.messages.len() + s.drained.0;
+        let drained = |f: fn(u64, u64) -> u64, x: u64| match s.drained.0 {
+            0 => Some(x),
+            _ => Some(f(
+                x,
+                if f(0, 1) == 0 {
+                    s.drained.1
+                } else {
+                    s.drained.2
+                },
+            )),
+        };
         let last = match (
-            s.messages.iter().map(|m| m.log_time).min(),
-            s.messages.iter().map(|m| m.log_time).max(),
+            s.messages
+                .iter()
+                .map(|m| m.log_time)
+                .min()
+                .map_or((s.drained.0 > 0).then_some(s.drained.1), |x| {
+                    drained(u64::min, x)
+                }),
+            s.messages
+                .iter()
+                .map(|m| m.log_time)
+                .max()
+                .map_or((s.drained.0 > 0).then_some(s.drained.2), |x| {
+                    drained(u64::max, x)
+                }),
         ) {
             (Some(a), Some(b)) => format!(
                 "; the last recovered message is at t = {:.6} s",
@@ -479,6 +530,56 @@ fn inner(s: &mut Scan, path: &Path, opcode: u8, body: &[u8], at: u64) -> Result<
         _ => {}
     }
     Ok(())
+}
+
+/// The messages of the complete top-level records (chunks or messages) in the byte range
+/// `offset..offset + len` of the file — one block found by a draining scan — in file order.
+pub(crate) fn read_block(
+    path: &Path,
+    crc: CrcPolicy,
+    offset: u64,
+    len: u64,
+) -> Result<Vec<RawMessage>> {
+    use std::io::{Seek, SeekFrom};
+    let mut file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    file.seek(SeekFrom::Start(offset))
+        .map_err(|e| Error::io(path, e))?;
+    let bytes = read_up_to(&mut file, len, path)?;
+    let mut s = Scan {
+        path: path.to_path_buf(),
+        ..Scan::default()
+    };
+    let mut i = 0usize;
+    while i + 9 <= bytes.len() {
+        let opcode = bytes[i];
+        let n = u64::from_le_bytes(bytes[i + 1..i + 9].try_into().unwrap_or([0; 8]));
+        let at = offset + i as u64;
+        let Some(end) = (i as u64 + 9)
+            .checked_add(n)
+            .filter(|&e| e <= bytes.len() as u64)
+        else {
+            return Err(bad(
+                path,
+                format!(
+                    "the {} record at byte offset {at} runs past its block (the file changed \
+                     since it was first read?)",
+                    op_name(opcode)
+                ),
+            ));
+        };
+        let body = &bytes[i + 9..end as usize];
+        match opcode {
+            op::SCHEMA | op::CHANNEL | op::MESSAGE | op::METADATA => {
+                inner(&mut s, path, opcode, body, at)?;
+            }
+            op::CHUNK => {
+                chunk(&mut s, path, at, body, true, crc)?;
+            }
+            _ => {}
+        }
+        i = end as usize;
+    }
+    Ok(s.messages)
 }
 
 /// The fixed part of a chunk record, parsed by hand so that a cut chunk's header still reads.
