@@ -376,33 +376,13 @@ pub(crate) fn scan_with(path: &Path, crc: CrcPolicy, mut drain: Option<Drain>) -
     s.orphans = orphans;
     if let Some(c) = cut {
         let n = s.messages.len() + s.drained.0;
-        let drained = |f: fn(u64, u64) -> u64, x: u64| match s.drained.0 {
-            0 => Some(x),
-            _ => Some(f(
-                x,
-                if f(0, 1) == 0 {
-                    s.drained.1
-                } else {
-                    s.drained.2
-                },
-            )),
-        };
-        let last = match (
-            s.messages
-                .iter()
-                .map(|m| m.log_time)
-                .min()
-                .map_or((s.drained.0 > 0).then_some(s.drained.1), |x| {
-                    drained(u64::min, x)
-                }),
-            s.messages
-                .iter()
-                .map(|m| m.log_time)
-                .max()
-                .map_or((s.drained.0 > 0).then_some(s.drained.2), |x| {
-                    drained(u64::max, x)
-                }),
-        ) {
+        let kept = s.messages.iter().map(|m| m.log_time);
+        let (mut lo, mut hi) = (kept.clone().min(), kept.max());
+        if s.drained.0 > 0 {
+            lo = Some(lo.map_or(s.drained.1, |x| x.min(s.drained.1)));
+            hi = Some(hi.map_or(s.drained.2, |x| x.max(s.drained.2)));
+        }
+        let last = match (lo, hi) {
             (Some(a), Some(b)) => format!(
                 "; the last recovered message is at t = {:.6} s",
                 (b - a) as f64 * 1e-9
