@@ -13,7 +13,7 @@ declare -A rss secs
 read -r -a lengths <<< "${MINUTES:-10 60}"
 for minutes in "${lengths[@]}"; do
   in="$tmp/walk-$minutes.mcap"
-  "$bin" synth --motion walking --duration $((minutes * 60)) --rate 100 -o "$in" >/dev/null
+  "$bin" synth --motion walking --treadmill --duration $((minutes * 60)) --rate 100 -o "$in" >/dev/null
   /usr/bin/time -v "$bin" process "$in" -o "$tmp/out-$minutes.mcap" "$@" 2> "$tmp/time-$minutes.txt" >/dev/null
   rss[$minutes]=$(awk -F': ' '/Maximum resident set size/ {print $2}' "$tmp/time-$minutes.txt")
   secs[$minutes]=$(awk -F': ' '/Elapsed \(wall clock\)/ {print $2}' "$tmp/time-$minutes.txt")

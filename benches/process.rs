@@ -13,7 +13,7 @@ use std::time::Duration;
 
 use bodyload::io::{read_recording, ReadOptions};
 use bodyload::pipeline::{
-    process, process_batch, synth_to_file, BatchOptions, NoProgress, ProcessOptions,
+    process, process_batch, synth_recording, write_synth, BatchOptions, NoProgress, ProcessOptions,
 };
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 
@@ -23,7 +23,8 @@ const FRAMES: u64 = (SECONDS * RATE) as u64;
 
 fn walk(dir: &Path, name: &str) -> PathBuf {
     let path = dir.join(name);
-    synth_to_file(&path, "walking", SECONDS, RATE, 1, 0.0, false).expect("synthetic walk");
+    let rec = synth_recording("walking", SECONDS, RATE, 1, 0.0, false).expect("synthetic walk");
+    write_synth(&path, &rec).expect("write");
     path
 }
 

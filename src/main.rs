@@ -375,6 +375,10 @@ struct SynthArgs {
     /// Leave out the deliberate marker gaps.
     #[arg(long)]
     no_gaps: bool,
+    /// Walk on a treadmill (--motion walking): positions move back with the walking speed, so
+    /// hour-long sessions stay in the lab; forces and dynamics are unchanged.
+    #[arg(long)]
+    treadmill: bool,
     /// Virtual cameras instead of 3-D markers: the walk (--motion walking) as 2-D camera
     /// observations, or (--motion calibration) a calibration-frame recording of the same
     /// cameras plus its known points in <output stem>.points.toml.
@@ -725,16 +729,22 @@ fn synth(a: SynthArgs) -> anyhow::Result<u8> {
         eprintln!("wrote {}", a.output.display());
         return Ok(0);
     }
-    pipeline::synth_to_file(
-        &a.output,
+    if a.treadmill && a.motion != "walking" {
+        anyhow::bail!("--treadmill applies to --motion walking");
+    }
+    let mut rec = pipeline::synth_recording(
         &a.motion,
         a.duration,
         a.rate,
         a.seed,
         a.noise * 1e-3, // mm → m, at the edge
         !a.no_gaps,
-    )
-    .with_context(|| format!("cannot write {}", a.output.display()))?;
+    )?;
+    if a.treadmill {
+        bodyload::synth::on_treadmill(&mut rec, bodyload::synth::WalkOptions::default().speed)?;
+    }
+    pipeline::write_synth(&a.output, &rec)
+        .with_context(|| format!("cannot write {}", a.output.display()))?;
     eprintln!("wrote {}", a.output.display());
     Ok(0)
 }

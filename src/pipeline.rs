@@ -1491,21 +1491,22 @@ fn fold_dynamics(
     Ok(())
 }
 
-/// `bodyload synth`: write a synthetic recording with known ground truth.
+/// `bodyload synth`: a synthetic recording with known ground truth (write it with
+/// [`write_synth`]).
 ///
 /// `analytic`: independent marker trajectories and analytic plate wrenches (for the
 /// conditioning); `walking`: the whole-body standard model walking, with segment poses and
 /// force plates whose loads are the exact rate of change of the body's momentum.
-pub fn synth_to_file(
-    output: &Path,
+/// (On a treadmill: [`crate::synth::on_treadmill`] before writing.)
+pub fn synth_recording(
     motion: &str,
     duration: f64,
     rate: f64,
     seed: u64,
     noise: f64,
     gaps: bool,
-) -> Result<()> {
-    let rec = match motion {
+) -> Result<Recording> {
+    Ok(match motion {
         "analytic" => crate::synth::analytic_recording(&crate::synth::SynthOptions {
             duration,
             rate,
@@ -1533,13 +1534,17 @@ pub fn synth_to_file(
                 "unknown synthetic motion {other:?}; choose analytic or walking"
             )))
         }
-    };
+    })
+}
+
+/// Write a synthetic recording with its metadata records.
+pub fn write_synth(output: &Path, rec: &Recording) -> Result<()> {
     let extra: Vec<(String, BTreeMap<String, String>)> = rec
         .metadata
         .iter()
         .map(|(k, v)| (k.clone(), v.clone()))
         .collect();
-    io::write_recording(output, &rec, &extra)
+    io::write_recording(output, rec, &extra)
 }
 
 /// SHA-256 (hex) of the model data a run uses (the embedded standard model or `--model`),

@@ -27,7 +27,10 @@ fn with_ext(dir: &Path, src: &Path, ext: &str) -> PathBuf {
 }
 
 /// C3D: a parameter section whose dimensions multiply past usize (255 dimensions of 255)
-/// overflowed in the parameter parser; now an error naming the parameter.
+/// overflowed in the parameter parser; now an error naming the parameter. A second file
+/// (`crash-ce9e…`) overflowed the same way inside `c3dio`, on a record our parser never
+/// reaches because `c3dio` walks the section differently (unsigned next offsets, section taken
+/// from block 2); the importer now walks it as `c3dio` does first.
 #[test]
 fn c3d_import_regressions() {
     let d = tempfile::tempdir().unwrap();

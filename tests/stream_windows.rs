@@ -7,7 +7,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use bodyload::pipeline::{process, synth_to_file, NoProgress, ProcessOptions};
+use bodyload::pipeline::{process, synth_recording, write_synth, NoProgress, ProcessOptions};
 use serde_json::Value;
 
 /// Messages of every JSON channel: topic → [(log time, payload)] in file order per topic.
@@ -143,9 +143,22 @@ fn compare(
     assert!(d <= tol, "{label}: {d:e} at {at}");
 }
 
+/// The default options without the muscle stage, which `recruitment_windowed_equals_whole`
+/// checks on its own (its outputs are solver results, not an identity to round-off).
+fn no_muscles() -> ProcessOptions {
+    ProcessOptions {
+        recruitment: false,
+        ..Default::default()
+    }
+}
+
 fn synth(dir: &Path, motion: &str, seconds: f64) -> PathBuf {
     let p = dir.join(format!("{motion}.mcap"));
-    synth_to_file(&p, motion, seconds, 100.0, 1, 0.0, true).unwrap();
+    write_synth(
+        &p,
+        &synth_recording(motion, seconds, 100.0, 1, 0.0, true).unwrap(),
+    )
+    .unwrap();
     p
 }
 
@@ -155,8 +168,10 @@ fn synthetic_walk_with_poses_windowed_equals_whole() {
     // with heel-strike impacts), inverse dynamics, geometry and the scene; 0.7 s windows.
     let d = tempfile::tempdir().unwrap();
     let input = synth(d.path(), "walking", 4.0);
+    // Without the muscle stage (its own test is `recruitment_windowed_equals_whole`).
     let opts = ProcessOptions {
         geometry: true,
+        recruitment: false,
         ..Default::default()
     };
     compare(&input, d.path(), opts, 0.7, "walk", &[], 1e-9);
@@ -168,15 +183,7 @@ fn markers_and_plates_windowed_equal_whole() {
     // long; plates), conditioned only; 0.5 s windows, so edges fall inside the gaps.
     let d = tempfile::tempdir().unwrap();
     let input = synth(d.path(), "analytic", 6.0);
-    compare(
-        &input,
-        d.path(),
-        ProcessOptions::default(),
-        0.5,
-        "analytic",
-        &[],
-        1e-9,
-    );
+    compare(&input, d.path(), no_muscles(), 0.5, "analytic", &[], 1e-9);
 }
 
 #[test]
@@ -191,7 +198,7 @@ fn markers_to_ik_windowed_equals_whole() {
     compare(
         input,
         d.path(),
-        ProcessOptions::default(),
+        no_muscles(),
         0.7,
         "fixture walk",
         &[],

@@ -1177,7 +1177,7 @@ fn check_plausible(rec: &Recording) -> Result<()> {
                 ),
                 m.times.get(frame).copied().unwrap_or(f64::NAN),
                 &format!(
-                    "marker at ({:.6e}, {:.6e}, {:.6e}) m is more than {MAX_POSITION_M} m from the                      lab origin: a glitch or a unit error (bodyload reads metres); remove the                      sample (a missing marker is null) or fix the units",
+                    "marker at ({:.6e}, {:.6e}, {:.6e}) m is more than {MAX_POSITION_M} m from the lab origin: a glitch or a unit error (bodyload reads metres); remove the sample (a missing marker is null) or fix the units",
                     p.x, p.y, p.z
                 ),
             ));
@@ -1196,7 +1196,7 @@ fn check_plausible(rec: &Recording) -> Result<()> {
                 format!("{}.force", pl.plate),
                 pl.times.get(k).copied().unwrap_or(f64::NAN),
                 &format!(
-                    "force of {:.0} N exceeds {MAX_PLATE_FORCE_N} N: an overloaded or mis-scaled                      plate (check its calibration and units, N); cut the recording before this                      time or fix the plate's scale",
+                    "force of {:.0} N exceeds {MAX_PLATE_FORCE_N} N: an overloaded or mis-scaled plate (check its calibration and units, N); cut the recording before this time or fix the plate's scale",
                     f.norm()
                 ),
             ));
@@ -1219,7 +1219,7 @@ fn check_plausible(rec: &Recording) -> Result<()> {
                 ),
                 p.times.get(k / n).copied().unwrap_or(f64::NAN),
                 &format!(
-                    "segment origin more than {MAX_POSITION_M} m from the lab origin: a glitch                      or a unit error (bodyload reads metres)"
+                    "segment origin more than {MAX_POSITION_M} m from the lab origin: a glitch or a unit error (bodyload reads metres)"
                 ),
             ));
         }

@@ -59,6 +59,10 @@ pub fn import_c3d(path: &Path, opts: &ImportOptions) -> Result<Recording> {
         what,
     };
     let params = c3d_params::parse(&bytes).map_err(|w| fail(format!("parameter section: {w}")))?;
+    if let Some(processor) = params.processor {
+        c3d_params::check_c3dio_walk(&bytes, processor)
+            .map_err(|w| fail(format!("parameter section: {w}")))?;
+    }
     // Hide the FORCE_PLATFORM group from c3dio (see the module doc).
     let mut patched = bytes.clone();
     if let Some((a, b)) = params.used_data_span("FORCE_PLATFORM") {

@@ -276,3 +276,86 @@ pub(crate) fn parse(bytes: &[u8]) -> Result<RawParameters, String> {
         params,
     })
 }
+
+/// Check that `c3dio` 0.8 can walk this file's parameter section without panicking, by
+/// walking it the way `c3dio` does (its `parse_parameters`, read from its source): the
+/// section is taken as bytes `512 .. 512·(data start block − 1)` whatever header word 1 says,
+/// the walk starts at byte 4 and follows each record's *unsigned* next offset, dimensions of
+/// 0 (and of 1 for non-character data) are dropped, and every byte is indexed unchecked. Our
+/// own [`parse`] walks the section as the C3D specification says and so can miss a record
+/// that `c3dio` reads (found by fuzzing: a dimension product that overflows inside `c3dio`).
+pub(crate) fn check_c3dio_walk(bytes: &[u8], processor: Processor) -> Result<(), String> {
+    let header = bytes
+        .get(..512)
+        .ok_or("file shorter than its 512-byte header")?;
+    let data_start = processor.i16([header[16], header[17]]) as u16 as usize;
+    if data_start < 2 || bytes.len() < 512 * data_start {
+        return Err(format!(
+            "header word 9 gives data block {data_start}, outside the file"
+        ));
+    }
+    let blocks = &bytes[512..512 * (data_start - 1)];
+    if blocks.len() < 512 {
+        return Err("parameter section shorter than one block".into());
+    }
+    let at = |i: usize| -> Result<u8, String> {
+        blocks
+            .get(i)
+            .copied()
+            .ok_or_else(|| format!("parameter record runs past the section at byte {}", 512 + i))
+    };
+    let mut index = 4;
+    while index + 1 < blocks.len() {
+        let id = at(index + 1)? as i8;
+        if id == 0 {
+            break;
+        }
+        let name_len = (at(index)? as i8).unsigned_abs() as usize;
+        let mut i = index + 2 + name_len;
+        let next_bytes = [at(i)?, at(i + 1)?];
+        let next = match processor {
+            Processor::Mips => u16::from_be_bytes(next_bytes),
+            _ => u16::from_le_bytes(next_bytes),
+        } as usize
+            + i;
+        i += 2;
+        if id > 0 {
+            let kind = at(i)? as i8;
+            let elem = match kind {
+                -1 | 1 => 1usize,
+                2 => 2,
+                4 => 4,
+                other => return Err(format!("parameter data type {other} at byte {}", 512 + i)),
+            };
+            let ndims = at(i + 1)? as usize;
+            i += 2;
+            let mut count = 1usize;
+            for k in 0..ndims {
+                let d = at(i + k)? as usize;
+                if d == 0 || (d == 1 && kind != -1) {
+                    continue;
+                }
+                count = count.checked_mul(d).ok_or_else(|| {
+                    format!("parameter dimensions at byte {} are too large", 512 + i)
+                })?;
+            }
+            i += ndims;
+            let size = count
+                .checked_mul(elem)
+                .filter(|&n| i + n <= blocks.len())
+                .ok_or_else(|| {
+                    format!("parameter data at byte {} runs past the section", 512 + i)
+                })?;
+            i += size;
+        }
+        let description = at(i)? as usize;
+        if i + 1 + description > blocks.len() {
+            return Err(format!(
+                "parameter description at byte {} runs past the section",
+                512 + i
+            ));
+        }
+        index = next;
+    }
+    Ok(())
+}

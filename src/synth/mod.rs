@@ -20,8 +20,8 @@ use nalgebra::Vector3;
 pub use analytic::{analytic_marker, analytic_plate, PlateTruth, MARKER_NAMES, PLATE_IDS};
 pub use noise::Gaussian;
 pub use walking::{
-    merged_joints, variant_frame, walking, walking_motion_at, walking_recording, WalkOptions,
-    WalkingTruth,
+    merged_joints, on_treadmill, variant_frame, walking, walking_motion_at, walking_recording,
+    WalkOptions, WalkingTruth,
 };
 
 use crate::recording::{MarkerTrack, PlateTrack, Recording};

@@ -765,3 +765,52 @@ pub fn walking_recording(model: &Model, opts: &WalkOptions) -> Result<Recording>
         warnings: Vec::new(),
     })
 }
+
+/// The same walk on a treadmill: every recorded position moves back by `speed · t` along the
+/// lab x axis (the walking direction), so the walker stays near the start however long the
+/// recording. This is a Galilean change of frame — accelerations, forces and the dynamics are
+/// unchanged — so the plates still carry exactly the body's rate of change of momentum: the
+/// forces stay as they are and each moment about its (lab-fixed) plate origin gains
+/// `Δ × F` for the shift `Δ` of the points of application (in the plate frame). Used for
+/// hour-long sessions (`bodyload synth --treadmill`, `benches/memory.sh`), whose over-ground
+/// walker would leave any lab (and the 1 km plausibility limit) after ≈ 13 minutes.
+pub fn on_treadmill(rec: &mut Recording, speed: f64) -> Result<()> {
+    if !speed.is_finite() {
+        return Err(Error::BadOption(format!(
+            "treadmill speed {speed} m/s is not finite"
+        )));
+    }
+    let shift = |t: f64| Vector3::new(-speed * t, 0.0, 0.0);
+    if let Some(p) = rec.poses.as_mut() {
+        let n = p.segments.len();
+        for (k, &t) in p.times.iter().enumerate() {
+            for o in &mut p.origins[k * n..(k + 1) * n] {
+                *o += shift(t);
+            }
+        }
+    }
+    if let Some(m) = rec.markers.as_mut() {
+        let n = m.names.len();
+        for (k, &t) in m.times.iter().enumerate() {
+            for x in &mut m.positions[k * n..(k + 1) * n] {
+                *x += shift(t);
+            }
+        }
+    }
+    for track in &mut rec.plates {
+        let g = rec
+            .plate_geometry
+            .iter()
+            .find(|g| g.plate == track.plate)
+            .ok_or_else(|| Error::BadOption(format!("plate {} has no geometry", track.plate)))?;
+        for (k, &t) in track.times.iter().enumerate() {
+            let d = g.rotation.inverse_transform_vector(&shift(t));
+            track.moment[k] += d.cross(&track.force[k]);
+        }
+    }
+    if let Some(rec) = rec.metadata.get_mut("bodyload.synth") {
+        rec.insert("treadmill_speed_m_s".into(), speed.to_string());
+    }
+    rec.source.push_str(", on a treadmill");
+    Ok(())
+}
