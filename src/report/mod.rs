@@ -413,7 +413,7 @@ pub fn build(path: &Path) -> Result<Report> {
             r.add("muscle-tension", title, x, "tension (N)", series)?;
         }
         None => r.notes.push(
-            "no /muscle/tension channel (process with --recruitment on): no muscle tension plot"
+            "no /muscle/tension channel (processed with --recruitment off): no muscle tension plot"
                 .into(),
         ),
     }

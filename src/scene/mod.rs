@@ -71,7 +71,7 @@ pub struct SceneFrame<'a> {
     /// Muscle path points in the lab, muscles after one another as in
     /// [`crate::geometry::GeometryFrame::points`]; `None`: computed here from the poses.
     pub muscle_points: Option<&'a [Vector3<f64>]>,
-    /// Muscle tensions F^T, N, one per muscle (with `--recruitment on`); `None`: muscles are
+    /// Muscle tensions F^T, N, one per muscle (unless `--recruitment off`); `None`: muscles are
     /// drawn thin and grey.
     pub tensions: Option<&'a [f64]>,
 }
