@@ -108,6 +108,30 @@ fn derivs(q: f64, alpha: f64, cp: f64, p: f64) -> (f64, f64) {
     derivs_logs(q, lnq, ((BETA - 1.0) * lnq).exp(), alpha, cp, p)
 }
 
+/// `M += inv · a aᵀ` on the lower triangle of the row-major `d × d` matrix `m` (one muscle's
+/// term of the Schur complement Σ a aᵀ/D).
+fn add_scaled_outer(m: &mut [f64], a: &[f64], inv: f64, d: usize) {
+    for i in 0..d {
+        let ci = a[i] * inv;
+        if ci == 0.0 {
+            continue;
+        }
+        let row = &mut m[i * d..i * d + i + 1];
+        for (jj, r) in row.iter_mut().enumerate() {
+            *r += ci * a[jj];
+        }
+    }
+}
+
+/// Add the reserves' `I/(2w)` to the Schur complement and factor it in place (Cholesky);
+/// `false` if it is not positive definite.
+fn factor_schur(m: &mut [f64], inv2w: f64, d: usize) -> bool {
+    for j in 0..d {
+        m[j * d + j] += inv2w;
+    }
+    cholesky(&mut m[..d * d], d)
+}
+
 /// In-place Cholesky of the `d×d` row-major SPD matrix `a` (lower triangle used and
 /// overwritten). False when a pivot is not positive.
 fn cholesky(a: &mut [f64], d: usize) -> bool {
@@ -308,22 +332,9 @@ fn active_set_newton(
                 continue;
             }
             let inv = 1.0 / g2;
-            let col = &ws.acols[k * d..(k + 1) * d];
-            for i in 0..d {
-                let ci = col[i] * inv;
-                if ci == 0.0 {
-                    continue;
-                }
-                let row = &mut ws.chol[i * d..i * d + i + 1];
-                for (jj, r) in row.iter_mut().enumerate() {
-                    *r += ci * col[jj];
-                }
-            }
+            add_scaled_outer(&mut ws.chol, &ws.acols[k * d..(k + 1) * d], inv, d);
         }
-        for j in 0..d {
-            ws.chol[j * d + j] += inv2w;
-        }
-        if !cholesky(&mut ws.chol[..d * d], d) {
+        if !factor_schur(&mut ws.chol, inv2w, d) {
             return Err(it);
         }
         let mut dy = std::mem::take(&mut ws.dy);
@@ -545,22 +556,9 @@ pub(super) fn solve(
             let y = ws.y[k];
             ws.dd[k] = ws.g2[k].max(0.0) + ws.zl[k] / y + ws.zu[k] / (1.0 - y);
             let inv = 1.0 / ws.dd[k];
-            let col = &ws.acols[k * d..(k + 1) * d];
-            for i in 0..d {
-                let ci = col[i] * inv;
-                if ci == 0.0 {
-                    continue;
-                }
-                let row = &mut ws.chol[i * d..i * d + i + 1];
-                for (jj, r) in row.iter_mut().enumerate() {
-                    *r += ci * col[jj];
-                }
-            }
+            add_scaled_outer(&mut ws.chol, &ws.acols[k * d..(k + 1) * d], inv, d);
         }
-        for j in 0..d {
-            ws.chol[j * d + j] += inv2w;
-        }
-        if !cholesky(&mut ws.chol[..d * d], d) {
+        if !factor_schur(&mut ws.chol, inv2w, d) {
             break;
         }
         // Predictor (affine scaling): ρl = −y zl, ρu = −(1−y) zu → h = rd + zl − zu.
