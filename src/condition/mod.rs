@@ -1759,21 +1759,7 @@ mod window_tests {
         // Identity as above for segment poses (the synthetic walk with 1 kHz plates):
         // origins, velocities, accelerations, ω and α within 1e-9 of their peaks, and the
         // quaternions with the whole pass's sign (carried across windows); measured 1.7e-13.
-        let subject = crate::recording::Subject {
-            stature: 1.75,
-            mass: 70.0,
-            sex: crate::recording::Sex::Male,
-        };
-        let model = crate::pipeline::load_model(None, &subject, "whole-body").unwrap();
-        let rec = crate::synth::walking_recording(
-            &model,
-            &crate::synth::WalkOptions {
-                duration: 4.0,
-                subject,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let rec = crate::pipeline::synth_recording("walking", 4.0, 100.0, 1, 0.0, false).unwrap();
         let opts = ConditionOptions::default();
         let whole = condition(&rec, &opts).unwrap();
         let win = windowed(&rec, &opts, 0.6);

@@ -465,29 +465,10 @@ mod tests {
         // bit (the plan from it equals the plan from a whole read), it stays a handful of runs
         // for regular sampling, and a window's slice conditioned on the plan equals the whole
         // read conditioned whole at those instants (to 1e-9 of each channel's peak).
-        let subject = crate::recording::Subject {
-            stature: 1.75,
-            mass: 70.0,
-            sex: crate::recording::Sex::Male,
-        };
-        let model = crate::pipeline::load_model(None, &subject, "whole-body").unwrap();
-        let rec = crate::synth::walking_recording(
-            &model,
-            &crate::synth::WalkOptions {
-                duration: 3.0,
-                subject,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let rec = crate::pipeline::synth_recording("walking", 3.0, 100.0, 1, 0.0, false).unwrap();
         let d = tempfile::tempdir().unwrap();
         let path = d.path().join("walk.mcap");
-        let extra: Vec<_> = rec
-            .metadata
-            .iter()
-            .map(|(k, v)| (k.clone(), v.clone()))
-            .collect();
-        super::super::write_recording(&path, &rec, &extra).unwrap();
+        crate::pipeline::write_synth(&path, &rec).unwrap();
         let whole = super::super::read_recording(&path, &ReadOptions::default()).unwrap();
         let r = WindowedReader::open(&path, &ReadOptions::default(), |_| true)
             .unwrap()
