@@ -11,9 +11,10 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
+use bodyload::io::write_recording_with_metadata;
 use bodyload::io::{read_recording, ReadOptions};
 use bodyload::pipeline::{
-    process, process_batch, synth_recording, write_synth, BatchOptions, NoProgress, ProcessOptions,
+    process, process_batch, synth_recording, BatchOptions, NoProgress, ProcessOptions,
 };
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 
@@ -24,7 +25,7 @@ const FRAMES: u64 = (SECONDS * RATE) as u64;
 fn walk(dir: &Path, name: &str) -> PathBuf {
     let path = dir.join(name);
     let rec = synth_recording("walking", SECONDS, RATE, 1, 0.0, false).expect("synthetic walk");
-    write_synth(&path, &rec).expect("write");
+    write_recording_with_metadata(&path, &rec).expect("write");
     path
 }
 

@@ -743,7 +743,7 @@ fn synth(a: SynthArgs) -> anyhow::Result<u8> {
     if a.treadmill {
         bodyload::synth::on_treadmill(&mut rec, bodyload::synth::WalkOptions::default().speed)?;
     }
-    pipeline::write_synth(&a.output, &rec)
+    bodyload::io::write_recording_with_metadata(&a.output, &rec)
         .with_context(|| format!("cannot write {}", a.output.display()))?;
     eprintln!("wrote {}", a.output.display());
     Ok(0)
@@ -779,12 +779,7 @@ fn import(a: ImportArgs) -> anyhow::Result<u8> {
     for w in &rec.warnings {
         eprintln!("warning: {w}");
     }
-    let extra: Vec<(String, std::collections::BTreeMap<String, String>)> = rec
-        .metadata
-        .iter()
-        .map(|(k, v)| (k.clone(), v.clone()))
-        .collect();
-    bodyload::io::write_recording(&a.output, &rec, &extra)
+    bodyload::io::write_recording_with_metadata(&a.output, &rec)
         .with_context(|| format!("cannot write {}", a.output.display()))?;
     let markers = rec.markers.as_ref().map(|m| (m.n_markers(), m.n_frames()));
     eprintln!(

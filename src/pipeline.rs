@@ -1492,7 +1492,7 @@ fn fold_dynamics(
 }
 
 /// `bodyload synth`: a synthetic recording with known ground truth (write it with
-/// [`write_synth`]).
+/// [`io::write_recording_with_metadata`]).
 ///
 /// `analytic`: independent marker trajectories and analytic plate wrenches (for the
 /// conditioning); `walking`: the whole-body standard model walking, with segment poses and
@@ -1535,16 +1535,6 @@ pub fn synth_recording(
             )))
         }
     })
-}
-
-/// Write a synthetic recording with its metadata records.
-pub fn write_synth(output: &Path, rec: &Recording) -> Result<()> {
-    let extra: Vec<(String, BTreeMap<String, String>)> = rec
-        .metadata
-        .iter()
-        .map(|(k, v)| (k.clone(), v.clone()))
-        .collect();
-    io::write_recording(output, rec, &extra)
 }
 
 /// SHA-256 (hex) of the model data a run uses (the embedded standard model or `--model`),

@@ -36,13 +36,8 @@ fn recording(dir: &Path, noise: f64, seed: u64) -> PathBuf {
         "markers and poses share the clock"
     );
     rec.markers = Some(markers);
-    let extra: Vec<(String, BTreeMap<String, String>)> = rec
-        .metadata
-        .iter()
-        .map(|(k, v)| (k.clone(), v.clone()))
-        .collect();
     let path = dir.join(format!("walk-{seed}.mcap"));
-    bodyload::io::write_recording(&path, &rec, &extra).expect("writes");
+    bodyload::io::write_recording_with_metadata(&path, &rec).expect("writes");
     path
 }
 

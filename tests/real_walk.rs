@@ -11,7 +11,6 @@
 //! Also the Plug-in Gait walk `recordings/c3d/gait-pig.c3d` end to end: why its root
 //! residual reaches 1.3 body weights (the floor contacts that no plate measures).
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use bodyload::import::{import_any, ImportOptions};
@@ -32,12 +31,7 @@ fn import(files: &[&str], out: &Path) {
         mass: MASS,
         sex: Sex::Male,
     });
-    let extra: Vec<(String, BTreeMap<String, String>)> = rec
-        .metadata
-        .iter()
-        .map(|(k, v)| (k.clone(), v.clone()))
-        .collect();
-    bodyload::io::write_recording(out, &rec, &extra).expect("writes");
+    bodyload::io::write_recording_with_metadata(out, &rec).expect("writes");
 }
 
 /// `topic.path` of every message, in time order (NaN where absent).
@@ -164,12 +158,7 @@ fn gait_pig_residual_is_the_floor_contact_the_plates_do_not_see() {
         mass: PIG_MASS,
         sex: Sex::Male,
     });
-    let extra: Vec<(String, BTreeMap<String, String>)> = rec
-        .metadata
-        .iter()
-        .map(|(k, v)| (k.clone(), v.clone()))
-        .collect();
-    bodyload::io::write_recording(&input, &rec, &extra).expect("writes");
+    bodyload::io::write_recording_with_metadata(&input, &rec).expect("writes");
     let out = dir.path().join("out.mcap");
     let s = process(&input, &out, &ProcessOptions::default(), &[], &NoProgress).expect("runs");
     let k = s.kinematics.as_ref().expect("kinematics from markers");

@@ -42,12 +42,7 @@ fn import(files: &[&str], out: &Path) {
         mass: MASS,
         sex: Sex::Male,
     });
-    let extra: Vec<(String, BTreeMap<String, String>)> = rec
-        .metadata
-        .iter()
-        .map(|(k, v)| (k.clone(), v.clone()))
-        .collect();
-    bodyload::io::write_recording(out, &rec, &extra).expect("writes");
+    bodyload::io::write_recording_with_metadata(out, &rec).expect("writes");
 }
 
 /// Every JSON message of the output by topic: (log time s, message).

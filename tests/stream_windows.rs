@@ -7,7 +7,8 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use bodyload::pipeline::{process, synth_recording, write_synth, NoProgress, ProcessOptions};
+use bodyload::io::write_recording_with_metadata;
+use bodyload::pipeline::{process, synth_recording, NoProgress, ProcessOptions};
 use serde_json::Value;
 
 /// Messages of every JSON channel: topic → [(log time, payload)] in file order per topic.
@@ -154,7 +155,7 @@ fn no_muscles() -> ProcessOptions {
 
 fn synth(dir: &Path, motion: &str, seconds: f64) -> PathBuf {
     let p = dir.join(format!("{motion}.mcap"));
-    write_synth(
+    write_recording_with_metadata(
         &p,
         &synth_recording(motion, seconds, 100.0, 1, 0.0, true).unwrap(),
     )

@@ -1,7 +1,8 @@
 //! `bodyload synth --treadmill`: the walk seen from a frame moving with the walker.
 
 use bodyload::diff::{diff_files, DiffOptions};
-use bodyload::pipeline::{process, synth_recording, write_synth, NoProgress, ProcessOptions};
+use bodyload::io::write_recording_with_metadata;
+use bodyload::pipeline::{process, synth_recording, NoProgress, ProcessOptions};
 use bodyload::synth::{on_treadmill, WalkOptions};
 
 /// Galilean invariance: moving every position back by v·t changes no acceleration, and the
@@ -30,8 +31,8 @@ fn treadmill_walk_has_the_over_ground_dynamics() {
     assert!(drift < 0.5, "pelvis moves {drift} m on the treadmill");
 
     let (a, b) = (dir.path().join("ground.mcap"), dir.path().join("belt.mcap"));
-    write_synth(&a, &ground).unwrap();
-    write_synth(&b, &belt).unwrap();
+    write_recording_with_metadata(&a, &ground).unwrap();
+    write_recording_with_metadata(&b, &belt).unwrap();
     let opts = ProcessOptions {
         scene: false,
         recruitment: false,

@@ -468,7 +468,7 @@ mod tests {
         let rec = crate::pipeline::synth_recording("walking", 3.0, 100.0, 1, 0.0, false).unwrap();
         let d = tempfile::tempdir().unwrap();
         let path = d.path().join("walk.mcap");
-        crate::pipeline::write_synth(&path, &rec).unwrap();
+        super::super::write_recording_with_metadata(&path, &rec).unwrap();
         let whole = super::super::read_recording(&path, &ReadOptions::default()).unwrap();
         let r = WindowedReader::open(&path, &ReadOptions::default(), |_| true)
             .unwrap()

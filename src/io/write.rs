@@ -453,3 +453,14 @@ pub fn write_recording(
     }
     w.finish()
 }
+
+/// [`write_recording`] with the recording's own `rec.metadata` as the extra records (what
+/// `bodyload synth` and `bodyload import` write).
+pub fn write_recording_with_metadata(path: &Path, rec: &Recording) -> Result<()> {
+    let extra: Vec<(String, BTreeMap<String, String>)> = rec
+        .metadata
+        .iter()
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
+    write_recording(path, rec, &extra)
+}

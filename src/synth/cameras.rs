@@ -430,10 +430,5 @@ pub fn synth_cameras_to_file(
             )))
         }
     };
-    let extra: Vec<(String, std::collections::BTreeMap<String, String>)> = rec
-        .metadata
-        .iter()
-        .map(|(k, v)| (k.clone(), v.clone()))
-        .collect();
-    crate::io::write_recording(output, &rec, &extra)
+    crate::io::write_recording_with_metadata(output, &rec)
 }
