@@ -196,6 +196,15 @@ struct ProcessArgs {
     /// Force-plate load threshold, N: below it a plate carries no load.
     #[arg(long, value_name = "N", default_value_t = 20.0)]
     plate_threshold: f64,
+    /// The segment left with the residual wrench: a segment name, or `root` (the upper trunk,
+    /// the paper's choice). The joints between the root and it are computed from the trunk
+    /// side, so they do not collect the legs' noise.
+    #[arg(
+        long,
+        value_name = "NAME|root",
+        default_value = bodyload::dynamics::DEFAULT_RESIDUAL_SEGMENT
+    )]
+    residual_segment: String,
     /// Conditioning window, s: the recording is processed window by window (memory does not
     /// grow with its length); the result equals a whole-recording pass to round-off.
     #[arg(long, value_name = "SECONDS", default_value_t = pipeline::DEFAULT_WINDOW_S)]
@@ -558,6 +567,7 @@ fn process(a: ProcessArgs) -> anyhow::Result<u8> {
         scene: a.scene,
         kinematics: a.kinematics.options()?,
         window: a.window,
+        residual_segment: a.residual_segment.clone(),
     };
     let command_line: Vec<String> = std::env::args().collect();
     if let Some(out_dir) = &a.out_dir {

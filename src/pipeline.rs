@@ -77,6 +77,9 @@ pub struct ProcessOptions {
     /// folded window by window on one clock, with overlaps that make the result equal to a
     /// whole-signal pass to round-off, so memory does not grow with the recording's length.
     pub window: f64,
+    /// The segment left with the inverse dynamics' residual wrench (`--residual-segment`): a
+    /// segment name, or `root` (the paper's upper trunk); default the pelvis (else the root).
+    pub residual_segment: String,
 }
 
 /// Default [`ProcessOptions::window`], s.
@@ -100,6 +103,7 @@ impl Default for ProcessOptions {
             scene: true,
             kinematics: KinematicsOptions::default(),
             window: DEFAULT_WINDOW_S,
+            residual_segment: dynamics::DEFAULT_RESIDUAL_SEGMENT.into(),
         }
     }
 }
@@ -1184,6 +1188,10 @@ fn fold_dynamics(
         false => None,
     };
     let mut frame = DynamicsFrame::new(model)?;
+    frame.set_residual_segment(
+        model,
+        dynamics::find_residual_segment(model, &opts.residual_segment)?,
+    )?;
     let mut motion = vec![
         SegmentMotion::at_rest(nalgebra::Matrix3::identity(), Vector3::zeros());
         model.segments.len()

@@ -242,11 +242,16 @@ fn variants_match_the_whole_body_model() {
     }
 }
 
-/// Standing still in the standard posture with no external load (the body hangs from the
-/// root): every joint's net torque balances the gravity moment of all the segments distal to
-/// it about the joint centre, `τ = −Σ (c_k − r_j) × m_k g`, computed here by walking the
-/// parent links from masses and CoMs; the reaction force carries their weight. Tolerance
-/// 1e-9 N·m / N.
+/// Standing still in the standard posture with no external load: the whole weight is the
+/// residual, and each joint holds the side of the tree that does not carry the residual
+/// segment. With the residual at the root (the paper's pass: the body hangs from the upper
+/// trunk), every joint's net torque balances the gravity moment of the segments distal to it
+/// about the joint centre, `τ = −Σ_distal (c_k − r_j) × m_k g`, and the reaction force carries
+/// their weight, `f = −Σ_distal m_k g`. With the residual on the pelvis (the default), the
+/// joints on the path upper trunk → pelvis (thoracolumbar, lumbar) instead carry the weight
+/// above them, pressing on the child: `τ = +Σ_rest (c_k − r_j) × m_k g`, `f = +Σ_rest m_k g`
+/// over the segments not distal to the joint; the other joints are as with the root.
+/// Computed here by walking the parent links from masses and CoMs. Tolerance 1e-9 N·m / N.
 #[test]
 fn standing_torques_equal_gravity_moments() {
     let m = model("whole-body");
@@ -260,8 +265,6 @@ fn standing_torques_equal_gravity_moments() {
             )
         })
         .collect();
-    let mut out = DynamicsFrame::new(&m).unwrap();
-    inverse_dynamics(&m, &motion, &[], &mut out).unwrap();
     let g = m.gravity;
     let below = |root: usize, k: usize| {
         let mut i = k;
@@ -275,27 +278,237 @@ fn standing_torques_equal_gravity_moments() {
             }
         }
     };
-    let mut nonzero = 0;
-    for (j, joint) in m.joints.iter().enumerate() {
-        let r = motion[joint.child].point(&joint.in_child);
-        let mut tau = Vector3::zeros();
-        let mut weight = Vector3::zeros();
-        for (k, seg) in m.segments.iter().enumerate() {
-            if below(joint.child, k) {
+    let pelvis = m.segment_index("pelvis").unwrap();
+    for residual_at in [0, pelvis] {
+        let mut out = DynamicsFrame::new(&m).unwrap();
+        out.set_residual_segment(&m, residual_at).unwrap();
+        inverse_dynamics(&m, &motion, &[], &mut out).unwrap();
+        assert_eq!(out.residual.segment, residual_at);
+        assert!((out.residual.force + m.total_mass() * g).norm() < 1e-9);
+        let mut nonzero = 0;
+        let mut on_path = 0;
+        for (j, joint) in m.joints.iter().enumerate() {
+            let r = motion[joint.child].point(&joint.in_child);
+            // The joint is on the path when the residual segment is distal to it.
+            let top_down = below(joint.child, residual_at);
+            on_path += top_down as usize;
+            let mut tau = Vector3::zeros();
+            let mut weight = Vector3::zeros();
+            for (k, seg) in m.segments.iter().enumerate() {
                 let c = motion[k].point(&seg.com);
-                tau -= (c - r).cross(&(seg.mass * g));
-                weight -= seg.mass * g;
+                match (below(joint.child, k), top_down) {
+                    (true, false) => {
+                        tau -= (c - r).cross(&(seg.mass * g));
+                        weight -= seg.mass * g;
+                    }
+                    (false, true) => {
+                        tau += (c - r).cross(&(seg.mass * g));
+                        weight += seg.mass * g;
+                    }
+                    _ => {}
+                }
+            }
+            let name = &joint.name;
+            assert!(
+                (out.joints[j].torque - tau).norm() < 1e-9,
+                "{name} ({residual_at})"
+            );
+            assert!(
+                (out.joints[j].force - weight).norm() < 1e-9,
+                "{name} ({residual_at})"
+            );
+            nonzero += (tau.norm() > 0.1) as usize;
+        }
+        assert!(nonzero > 5, "the posture should load several joints");
+        // Root: no joint on the path; pelvis: thoracolumbar and lumbar.
+        assert_eq!(on_path, if residual_at == 0 { 0 } else { 2 });
+    }
+}
+
+/// A random instant of a model: every segment at a random pose with random ω (±5 rad/s),
+/// α (±50 rad/s²) and origin acceleration (±10 m/s²), joints not even required to meet
+/// (the identity below does not need it); and `k` random external wrenches (±500 N through
+/// points within 1 m, ±20 N·m free couples) on random segments.
+fn random_instant(
+    m: &Model,
+    rng: &mut rand_chacha::ChaCha8Rng,
+    k: usize,
+) -> (Vec<SegmentMotion>, Vec<ExternalWrench>) {
+    use rand::Rng;
+    let mut v = |s: f64| {
+        Vector3::new(
+            rng.random_range(-s..s),
+            rng.random_range(-s..s),
+            rng.random_range(-s..s),
+        )
+    };
+    let motion: Vec<SegmentMotion> = m
+        .segments
+        .iter()
+        .map(|_| SegmentMotion {
+            rotation: nalgebra::Rotation3::from_scaled_axis(v(3.0)).into_inner(),
+            origin: v(1.0),
+            omega: v(5.0),
+            alpha: v(50.0),
+            origin_acc: v(10.0),
+        })
+        .collect();
+    let n = m.segments.len();
+    let ext = (0..k)
+        .map(|i| ExternalWrench {
+            segment: (i * 7 + 3) % n,
+            point: v(1.0),
+            force: v(500.0),
+            moment: v(20.0),
+        })
+        .collect();
+    (motion, ext)
+}
+
+/// Where the residual is left is an identity of the body's wrench balance: on random motion
+/// and random external loads of the three variants, residual on the root (the paper) and on
+/// the pelvis (the default):
+/// * consistent data — the random loads closed by one wrench that makes the total equal to
+///   `required_external_wrench` — give the same load at every joint, to round-off (1e-9 of
+///   the frame's largest joint load), and a residual of round-off either way;
+/// * inconsistent data (the random loads alone) give the same residual force and moment about
+///   the whole-body CoM (to 1e-9 relative), equal to the independently computed imbalance
+///   `required − Σ external` (same tolerance); the joints off the path root → pelvis are
+///   bit-identical (the same bottom-up computation), and the path joints differ (by the
+///   residual, carried to the other side), so the check is not vacuous.
+#[test]
+fn residual_segment_is_an_identity() {
+    use bodyload::dynamics::required_external_wrench;
+    use rand::SeedableRng;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+    for variant in ["whole-body", "gait", "rowing"] {
+        let m = model(variant);
+        let pelvis = m.segment_index("pelvis").unwrap();
+        let mut root = DynamicsFrame::new(&m).unwrap();
+        root.set_residual_segment(&m, 0).unwrap();
+        let mut pel = DynamicsFrame::new(&m).unwrap();
+        assert_eq!(pel.residual_segment(), pelvis, "the default is the pelvis");
+        let mut worst = 0.0f64;
+        for trial in 0..20 {
+            let (motion, mut ext) = random_instant(&m, &mut rng, 1 + trial % 4);
+            // The whole-body CoM, about which the residual moment is given.
+            let mass = m.total_mass();
+            let com = m
+                .segments
+                .iter()
+                .zip(&motion)
+                .map(|(s, mo)| s.mass * mo.point(&s.com))
+                .sum::<Vector3<f64>>()
+                / mass;
+            let (req_f, req_m) = required_external_wrench(&m, &motion, &com);
+            let (mut ext_f, mut ext_m) = (Vector3::zeros(), Vector3::zeros());
+            for w in &ext {
+                ext_f += w.force;
+                ext_m += (w.point - com).cross(&w.force) + w.moment;
+            }
+            // Inconsistent: the random loads alone.
+            inverse_dynamics(&m, &motion, &ext, &mut root).unwrap();
+            inverse_dynamics(&m, &motion, &ext, &mut pel).unwrap();
+            let scale_f = req_f.norm() + ext_f.norm();
+            let scale_m = req_m.norm() + ext_m.norm();
+            for r in [&root.residual, &pel.residual] {
+                assert!(
+                    (r.force - (req_f - ext_f)).norm() < 1e-9 * scale_f,
+                    "{variant}"
+                );
+                assert!(
+                    (r.moment - (req_m - ext_m)).norm() < 1e-9 * scale_m,
+                    "{variant}"
+                );
+                assert!((r.com - com).norm() < 1e-12);
+            }
+            assert_eq!((root.residual.segment, pel.residual.segment), (0, pelvis));
+            let mut path_diff = 0.0f64;
+            for (j, joint) in m.joints.iter().enumerate() {
+                let (a, b) = (&root.joints[j], &pel.joints[j]);
+                let mut i = pelvis;
+                let mut on_path = false;
+                while let Some(p) = m.segments[i].parent {
+                    on_path |= i == joint.child;
+                    i = p;
+                }
+                if on_path {
+                    path_diff = path_diff.max((a.torque - b.torque).norm());
+                } else {
+                    assert_eq!(
+                        a, b,
+                        "{variant} {}: off the path, same computation",
+                        joint.name
+                    );
+                }
+            }
+            assert!(
+                path_diff > 1.0,
+                "{variant}: path joints moved by {path_diff}"
+            );
+
+            // Consistent: close the loads with the missing wrench (force through the CoM).
+            ext.push(ExternalWrench {
+                segment: m.segments.len() - 1,
+                point: com,
+                force: req_f - ext_f,
+                moment: req_m - ext_m,
+            });
+            inverse_dynamics(&m, &motion, &ext, &mut root).unwrap();
+            inverse_dynamics(&m, &motion, &ext, &mut pel).unwrap();
+            let scale = root
+                .joints
+                .iter()
+                .map(|l| l.torque.norm().max(l.force.norm()))
+                .fold(scale_f.max(scale_m), f64::max);
+            for r in [&root.residual, &pel.residual] {
+                assert!(r.force.norm() < 1e-9 * scale, "{variant}: {:?}", r.force);
+                assert!(r.moment.norm() < 1e-9 * scale, "{variant}: {:?}", r.moment);
+            }
+            for (j, joint) in m.joints.iter().enumerate() {
+                let (a, b) = (&root.joints[j], &pel.joints[j]);
+                let d = (a.torque - b.torque).norm().max((a.force - b.force).norm());
+                worst = worst.max(d / scale);
+                assert!(d < 1e-9 * scale, "{variant} {}: {d:e}", joint.name);
+                assert_eq!(a.centre, b.centre);
             }
         }
-        assert!((out.joints[j].torque - tau).norm() < 1e-9, "{}", joint.name);
-        assert!(
-            (out.joints[j].force - weight).norm() < 1e-9,
-            "{}",
-            joint.name
-        );
-        nonzero += (tau.norm() > 0.1) as usize;
+        println!("{variant}: consistent data, worst joint-load difference {worst:.1e} of scale");
     }
-    assert!(nonzero > 5, "the posture should load several joints");
+}
+
+/// Choosing the residual segment by name: `root` is the root, a kept segment is itself, a
+/// segment merged into another (Eq. 7–9) names the one it was merged into; an unknown name is
+/// an error naming the choices; an index outside the model is an error, not a panic.
+#[test]
+fn residual_segment_by_name() {
+    use bodyload::dynamics::find_residual_segment;
+    let whole = model("whole-body");
+    assert_eq!(find_residual_segment(&whole, "root").unwrap(), 0);
+    let pelvis = whole.segment_index("pelvis").unwrap();
+    assert_eq!(find_residual_segment(&whole, "pelvis").unwrap(), pelvis);
+    let foot = whole.segment_index("foot_r").unwrap();
+    assert_eq!(find_residual_segment(&whole, "foot_r").unwrap(), foot);
+    let gait = model("gait");
+    // lower_trunk merges into the upper trunk (renamed hat, the root); toes into the feet.
+    assert_eq!(find_residual_segment(&gait, "lower_trunk").unwrap(), 0);
+    assert_eq!(
+        find_residual_segment(&gait, "toes_l").unwrap(),
+        gait.segment_index("foot_l").unwrap()
+    );
+    let e = find_residual_segment(&whole, "tail")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("tail") && e.contains("pelvis"), "{e}");
+    let mut frame = DynamicsFrame::new(&whole).unwrap();
+    assert!(frame.set_residual_segment(&whole, 99).is_err());
+    assert!(
+        frame.set_residual_segment(&gait, 0).is_err(),
+        "another model"
+    );
+    // A residual on a foot: the path is root → … → foot, still an identity for the residual.
+    frame.set_residual_segment(&whole, foot).unwrap();
+    assert_eq!(frame.residual_segment(), foot);
 }
 
 /// `all_angles = false` skips the joint angles only where no passive element needs them:

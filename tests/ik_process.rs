@@ -232,20 +232,21 @@ fn two_mm_noise_keeps_joint_angles_within_two_degrees() {
 
 /// 2 mm Gaussian marker noise, the torque half of issue 4's "within 2° and 10 %": the torques
 /// within 10 % of peak: the joints whose peak is above a quarter of the body's largest
-/// (hips, knees, ankles, peaks 68–164 N·m, and since the plates moved under each foot the
-/// lumbar joint, 52 N·m) of their own peak, every other joint of the body's largest peak.
-/// Frames within 0.1 s of the ends are left out: there the filter's edge padding turns the
-/// noise of the end samples into accelerations for any noisy input (thoracolumbar up to
-/// 49 N·m).
+/// (hips, knees, ankles, peaks 68–164 N·m) of their own peak, every other joint of the body's
+/// largest peak. Frames within 0.1 s of the ends are left out: there the filter's edge
+/// padding turns the noise of the end samples into accelerations for any noisy input.
 ///
-/// Observed: lumbar 0.150 of its own peak (worst 6.8 N·m at t ≈ 1.16 s; 0.18 with the
-/// 66-marker protocol). Where it comes from, by noising one segment group at a time (worst
-/// lumbar error inside the cut): thighs 4.2, shanks 3.5, pelvis 2.1, feet and toes 1.7,
-/// lower trunk 0.5, upper trunk 0.1, head and arms 0.3 N·m; the same with calibration off.
-/// So it is the leg poses' noise, differentiated twice after the 6 Hz filter, that the
-/// bottom-up recursion (the root is the upper trunk) carries into the lumbar joint.
+/// Observed (residual on the pelvis, the default): worst 0.041 of the body's peak, at the
+/// lumbar joint (6.7 N·m). The lumbar joint now falls under the body-peak rule: its peak is
+/// 31.9 N·m, the exact walk's 32.0 (the 52 N·m it showed with the residual on the root was
+/// the conditioning residual carried up the legs; see the test above); against its own peak
+/// the lumbar error is 0.21 (0.15 of the inflated 52 N·m before), so issue 4's 10 % is NOT
+/// met there on its own peak. Noising one segment group at a time (worst lumbar error inside
+/// the cut, residual on the root → on the pelvis, N·m): legs 6.27 → 0.15, pelvis 2.10 → 0.21,
+/// lower trunk (3 markers) 0.49 → 2.85, upper trunk 0.14 → 4.56, neck, head and arms
+/// 0.25 → 4.53. The pelvis residual keeps the legs' noise out, but the trunk side brings its
+/// own, of the same size: what is left is the upper body's pose noise, differentiated twice.
 #[test]
-#[ignore = "fails: lumbar torque error 0.150 of its own 52 N·m peak (goal 0.10): leg pose noise (thighs, shanks) differentiated twice and carried up the legs to the lumbar joint — open, issue 4"]
 fn two_mm_noise_keeps_joint_torques_within_ten_percent() {
     let dir = tempfile::tempdir().expect("tmp");
     let (po, mo, _) = noisy_runs(dir.path());
@@ -286,4 +287,97 @@ fn saved_subject_reproduces_the_calibration() {
         channel(&b, "/joint/torque"),
         "same torques from the saved subject"
     );
+}
+
+/// Per frame, `joint → [flexion, adduction, rotation]` torques of the exact walk's own
+/// inverse dynamics (consistent data: the same whichever segment carries the residual).
+fn truth_torques(joints: &[&str]) -> Vec<BTreeMap<String, [f64; 3]>> {
+    use bodyload::dynamics::{inverse_dynamics, DynamicsFrame};
+    let o = WalkOptions {
+        duration: 2.0,
+        ..WalkOptions::default()
+    };
+    let m = model(&o);
+    let truth = walking(&m, &o).expect("truth");
+    let mut out = DynamicsFrame::new(&m).expect("workspace");
+    (0..truth.n_frames())
+        .map(|f| {
+            let (motion, ext) = truth.frame(f);
+            inverse_dynamics(&m, motion, ext, &mut out).expect("dynamics");
+            joints
+                .iter()
+                .map(|j| {
+                    let k = m.joint_index(j).expect("joint");
+                    (j.to_string(), out.joints[k].torque_axes)
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Exact poses through `process` (noise-free input, `--kinematics poses`): conditioning (the
+/// 6 Hz filter of poses and plates, differentiation) leaves the data slightly inconsistent
+/// (a residual of up to 6.5 % of body weight). With the residual on the pelvis (default) the
+/// trunk joints are computed from the trunk, head and arms and keep the exact walk's torques:
+/// within 3 % of the exact peak over the frames 0.1 s from the ends (measured: lumbar 0.25 of
+/// 32.0 N·m, 0.8 %; thoracolumbar 0.06 of 10.6 N·m, 0.6 %); with it on the root (the paper's
+/// pass) they collect that residual, carried up the legs (measured: lumbar 19.4 N·m, 61 %;
+/// thoracolumbar 21.3 N·m, 201 %; asserted > 20 %). Whatever the choice, the joints off the
+/// path root → pelvis are bit-identical and the largest residual is the same to round-off
+/// (1e-12 BW): the identity of `tests/dynamics_walking.rs`, through the pipeline.
+#[test]
+fn exact_poses_keep_the_trunk_torques_with_the_pelvis_residual() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let input = recording(dir.path(), 0.0, 1);
+    let joints = ["lumbar", "thoracolumbar"];
+    let truth = truth_torques(&joints);
+    let mut runs = Vec::new();
+    for residual in ["pelvis", "root"] {
+        let mut opts = ProcessOptions::default();
+        opts.kinematics.source = "poses".into();
+        opts.residual_segment = residual.into();
+        opts.recruitment = false;
+        opts.scene = false;
+        let out = dir.path().join(format!("{residual}.mcap"));
+        let s = process(&input, &out, &opts, &[], &NoProgress).expect("process");
+        let torque = channel(&out, "/joint/torque");
+        assert_eq!(torque.len(), truth.len(), "same clock as the exact walk");
+        let edge = 10;
+        for j in joints {
+            let (mut peak, mut err) = (0.0f64, 0.0f64);
+            for (f, (got, want)) in torque.iter().zip(&truth).enumerate() {
+                for (a, axis) in ["flexion", "adduction", "rotation"].iter().enumerate() {
+                    let w = want[j][a];
+                    peak = peak.max(w.abs());
+                    if f >= edge && f + edge < truth.len() {
+                        err = err.max((got[&format!("{j}.{axis}")] - w).abs());
+                    }
+                }
+            }
+            println!("residual on {residual}: {j} error {err:.3} N·m of exact peak {peak:.2} N·m ({:.4})", err / peak);
+            match residual {
+                "pelvis" => assert!(err < 0.03 * peak, "{j}: {err} of {peak}"),
+                _ => assert!(err > 0.2 * peak, "{j}: root residual should reach it"),
+            }
+        }
+        runs.push((torque, s.max_residual_force_bw.expect("dynamics ran")));
+    }
+    let (pelvis, root) = (&runs[0], &runs[1]);
+    assert!(
+        (pelvis.1 - root.1).abs() < 1e-12,
+        "{} vs {}",
+        pelvis.1,
+        root.1
+    );
+    for (a, b) in pelvis.0.iter().zip(&root.0) {
+        for (k, v) in a {
+            if !(k.starts_with("lumbar") || k.starts_with("thoracolumbar")) {
+                assert_eq!(
+                    v.to_bits(),
+                    b[k].to_bits(),
+                    "{k}: off the path, same computation"
+                );
+            }
+        }
+    }
 }

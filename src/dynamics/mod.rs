@@ -1,9 +1,26 @@
 //! Inverse dynamics (paper §2.1, Eq. 1–3): joint reaction forces, net joint torques, passive
-//! and muscular torques, and the residual wrench left at the root.
+//! and muscular torques, and the residual wrench left on one chosen segment.
 //!
 //! Everything is computed in the lab frame, as the paper does ("the calculation was done in
 //! the absolute coordinate system"), by a recursive Newton–Euler pass from the terminal
-//! segments (feet, hands, head) to the root (`model.segments[0]`, the upper trunk).
+//! segments (feet, hands, head) towards the root (`model.segments[0]`, the upper trunk).
+//!
+//! # Where the residual goes
+//!
+//! Measured motion and external loads never balance exactly, so one segment is left with the
+//! difference. The paper's recursion ends at the root, the upper trunk, so every joint between
+//! the feet and the root (lumbar, thoracolumbar) collects the legs' inertial noise — their
+//! pose noise, differentiated twice. By default we leave the residual on the **pelvis**
+//! instead ([`DEFAULT_RESIDUAL_SEGMENT`]), as OpenSim (pelvis residual actuators) and most
+//! gait labs do (Kuo 1998; Hatze 2002): the joints whose child subtree does not hold the
+//! residual segment are computed bottom-up as in the paper (legs, arms, neck, head); the
+//! joints on the path root → residual segment (thoracolumbar, lumbar) are computed top-down,
+//! from the head, arms and trunk. Departure from §2.1 (which ends at the upper trunk), to keep
+//! the leg noise out of the trunk joints; `--residual-segment root` restores the paper's
+//! pass. For consistent data (the external wrench equal to [`required_external_wrench`]) both
+//! give the same joint loads, and for any data the same residual force and moment about the
+//! whole-body centre of mass: the body's total wrench imbalance. The sign conventions below
+//! hold for every joint, whichever side it was computed from.
 //!
 //! # Sign conventions (for the README)
 //!
@@ -22,17 +39,18 @@
 //!   child about each parent axis, with the same sign convention (positive increases the
 //!   angle, so the elastic terms resist large excursions and `−c·φ̇` damps).
 //! * **Muscular torque** `muscular = net − passive`: what the muscles must make.
-//! * **Residual**: the wrench the environment would have to add to the root segment for the
-//!   motion and the measured external loads to be consistent — force, N, and moment about the
-//!   whole-body centre of mass, N·m, both lab frame. Zero for perfect data.
+//! * **Residual**: the wrench the environment would have to add to the residual segment
+//!   (`Residual::segment`; default the pelvis, else the root) for the motion and the measured
+//!   external loads to be consistent — force, N, and moment about the whole-body centre of
+//!   mass, N·m, both lab frame. Zero for perfect data; independent of the segment chosen.
 
 mod newton_euler;
 mod passive;
 mod plates;
 
 pub use newton_euler::{
-    inverse_dynamics, momentum_rate, required_external_wrench, DynamicsFrame, ExternalWrench,
-    JointLoad, Residual, SegmentMotion,
+    find_residual_segment, inverse_dynamics, momentum_rate, required_external_wrench,
+    DynamicsFrame, ExternalWrench, JointLoad, Residual, SegmentMotion, DEFAULT_RESIDUAL_SEGMENT,
 };
 pub use passive::{cardan_rate_matrix, cardan_rate_matrix_dot, cardan_rates};
 pub use plates::{
