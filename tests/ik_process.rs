@@ -324,7 +324,8 @@ fn truth_torques(joints: &[&str]) -> Vec<BTreeMap<String, [f64; 3]>> {
 /// pass) they collect that residual, carried up the legs (measured: lumbar 19.4 N·m, 61 %;
 /// thoracolumbar 21.3 N·m, 201 %; asserted > 20 %). Whatever the choice, the joints off the
 /// path root → pelvis are bit-identical and the largest residual is the same to round-off
-/// (1e-12 BW): the identity of `tests/dynamics_walking.rs`, through the pipeline.
+/// (1e-12 BW): the identity of `tests/dynamics_walking.rs`, through the pipeline. The
+/// choice is in the output's provenance.
 #[test]
 fn exact_poses_keep_the_trunk_torques_with_the_pelvis_residual() {
     let dir = tempfile::tempdir().expect("tmp");
@@ -340,6 +341,15 @@ fn exact_poses_keep_the_trunk_torques_with_the_pelvis_residual() {
         opts.scene = false;
         let out = dir.path().join(format!("{residual}.mcap"));
         let s = process(&input, &out, &opts, &[], &NoProgress).expect("process");
+        // The choice is recorded in the provenance with the other options.
+        let ins = bodyload::io::inspect(&out).expect("inspects");
+        let recorded = ins
+            .provenance
+            .as_ref()
+            .expect("provenance")
+            .options
+            .get("residual_segment");
+        assert_eq!(recorded, Some(&format!("{residual:?}")));
         let torque = channel(&out, "/joint/torque");
         assert_eq!(torque.len(), truth.len(), "same clock as the exact walk");
         let edge = 10;
