@@ -49,7 +49,8 @@ pub const JOINT_TORQUE: &str = "/joint/torque";
 pub const JOINT_PASSIVE_TORQUE: &str = "/joint/passive_torque";
 /// Torque the muscles must make: net minus passive, anatomical axes.
 pub const JOINT_MUSCLE_TORQUE: &str = "/joint/muscle_torque";
-/// Quality of the dynamics: the wrench left at the root (residual).
+/// Quality of the dynamics: the residual wrench, left on the residual segment (default the
+/// pelvis, `--residual-segment`).
 pub const QUALITY_DYNAMICS: &str = "/quality/dynamics";
 /// Markers reconstructed from camera observations (`bodyload.MarkerFrame`, like any marker
 /// input), m, lab frame.

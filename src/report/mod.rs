@@ -4,7 +4,7 @@
 //! Plots, each when its channel is present: the main joint torques over time, and over the
 //! gait cycle when heel strikes are detectable from the plates; the main leg muscle tensions
 //! as in the paper's Fig. 4; the metabolic energy rate and its running integral; the quality
-//! channels (root residual, reserve torques, marker fit error). Data come through the crate's
+//! channels (residual wrench, reserve torques, marker fit error). Data come through the crate's
 //! own reader ([`crate::io::read_series`]); drawing is `plotters`' SVG backend.
 
 use std::path::{Path, PathBuf};
@@ -456,7 +456,7 @@ pub fn build(path: &Path) -> Result<Report> {
             .collect();
         r.add(
             "quality-residual",
-            "Root residual (force / body weight, moment / (body weight × stature)), /quality/dynamics",
+            "Residual (force / body weight, moment / (body weight × stature)), /quality/dynamics",
             "time (s)",
             "relative",
             series,
