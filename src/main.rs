@@ -379,6 +379,10 @@ struct SynthArgs {
     /// hour-long sessions stay in the lab; forces and dynamics are unchanged.
     #[arg(long)]
     treadmill: bool,
+    /// The walk (--motion walking) as its 3-D markers (synth protocol, --noise, --seed) and
+    /// plates, without segment poses: a marker session for the inverse kinematics.
+    #[arg(long)]
+    markers: bool,
     /// Virtual cameras instead of 3-D markers: the walk (--motion walking) as 2-D camera
     /// observations, or (--motion calibration) a calibration-frame recording of the same
     /// cameras plus its known points in <output stem>.points.toml.
@@ -732,14 +736,20 @@ fn synth(a: SynthArgs) -> anyhow::Result<u8> {
     if a.treadmill && a.motion != "walking" {
         anyhow::bail!("--treadmill applies to --motion walking");
     }
-    let mut rec = pipeline::synth_recording(
-        &a.motion,
-        a.duration,
-        a.rate,
-        a.seed,
-        a.noise * 1e-3, // mm → m, at the edge
-        !a.no_gaps,
-    )?;
+    if a.markers && a.motion != "walking" {
+        anyhow::bail!("--markers applies to --motion walking (analytic already writes markers)");
+    }
+    let mut rec = match a.markers {
+        true => pipeline::synth_marker_walk(a.duration, a.rate, a.seed, a.noise * 1e-3)?,
+        false => pipeline::synth_recording(
+            &a.motion,
+            a.duration,
+            a.rate,
+            a.seed,
+            a.noise * 1e-3, // mm → m, at the edge
+            !a.no_gaps,
+        )?,
+    };
     if a.treadmill {
         bodyload::synth::on_treadmill(&mut rec, bodyload::synth::WalkOptions::default().speed)?;
     }

@@ -18,10 +18,9 @@ use crate::channels::{self, JsonObject};
 use crate::condition::{self, ConditionOptions, Conditioned, ConditionedPoses};
 use crate::dynamics::{self, DynamicsFrame, ExternalWrench, PlateLoad, SegmentMotion};
 use crate::io::{self, OutputWriter, ReadOptions};
-use crate::kinematics::ik::IkQuality;
 use crate::kinematics::stage::{self as kin_stage, KinematicsOptions};
 use crate::model::{self, Axis, Model};
-use crate::recording::{Recording, Sex, Subject};
+use crate::recording::{MarkerTrack, Recording, Sex, Subject};
 use crate::{Error, Result, Warning};
 
 /// Where the job reports progress (the CLI shows a bar on a terminal; tests pass [`NoProgress`]).
@@ -78,6 +77,9 @@ pub struct ProcessOptions {
     /// whole-signal pass to round-off, so memory does not grow with the recording's length.
     pub window: f64,
 }
+
+/// Topic of the segment poses fitted by the inverse kinematics.
+const IK_POSE_TOPIC: &str = "/segments/poses_ik";
 
 /// Default [`ProcessOptions::window`], s.
 pub const DEFAULT_WINDOW_S: f64 = 60.0;
@@ -246,14 +248,11 @@ pub fn process(
     // better said before minutes of work.
     let mut writer = OutputWriter::create(output, Some(input))?;
 
-    // 1. Read: in time windows (bounded memory, `io::window`) when the segment motion is
-    // recorded or there are no markers — else whole, for the inverse kinematics and camera
-    // reconstruction, which still take whole tracks.
+    // 1. Read: in time windows (bounded memory, `io::window`) — else whole, for the camera
+    // reconstruction (which still takes whole tracks) and ROS 1 bags.
     progress.stage("reading", 0);
-    let source_opt = opts.kinematics.source.as_str();
     let reader = io::window::WindowedReader::open(input, &opts.topics, |r| {
-        let no_ik = !r.markers || source_opt == "poses" || (r.poses && source_opt != "markers");
-        no_ik && !r.cameras && opts.cameras.is_none()
+        !r.cameras && opts.cameras.is_none()
     })?;
     let mut rec = match &reader {
         Some(r) => r.recording.clone(),
@@ -271,22 +270,24 @@ pub fn process(
     }
     let mut warnings = rec.warnings.clone();
 
-    // 1c. Kinematics from markers: protocol → calibrated subject → inverse kinematics per
-    // frame → segment poses, conditioned below like recorded ones.
+    // 1c. Kinematics from markers: protocol → calibrated subject (from the static frames
+    // only); the inverse kinematics runs window by window below, and its segment poses are
+    // conditioned like recorded ones (which it replaces).
     let kin = match kinematics_from_markers(input, &rec, opts, &mut warnings) {
         true => {
-            progress.stage("inverse kinematics", 0);
-            let (k, poses) = markers_to_poses(input, opts, &rec, &mut warnings)?;
-            rec.poses = Some(poses);
+            progress.stage("calibration", 0);
+            let k = calibrate_markers(input, opts, &rec, reader.as_ref())?;
+            rec.poses = None;
             Some(k)
         }
         false => None,
     };
 
     // 2. Condition, in windows of `opts.window` s on one global clock (a short recording is
-    // one window): each window's conditioned and fitted markers are written as it is made.
+    // one window): each window's inverse kinematics, conditioned and fitted markers are
+    // written as it is made.
     progress.stage("conditioning", 0);
-    let mut source = WindowSource::new(&rec, opts, kin.as_ref(), reader.as_ref())?;
+    let mut source = WindowSource::new(&rec, opts, kin.as_ref(), reader.as_ref(), &mut warnings)?;
     warnings.extend(source.plan.warnings.iter().cloned());
     let plan = &source.plan;
     let mut summary = Summary {
@@ -336,6 +337,7 @@ pub fn process(
                 &mut warnings,
                 progress,
             )?;
+            source.finish(&mut summary, &mut warnings);
             Some(model)
         }
         None => {
@@ -373,13 +375,19 @@ pub struct KinematicsSummary {
     pub frames_flagged: usize,
 }
 
-/// The result of the marker-based kinematics stage, carried into the fold.
+/// The calibrated subject of the marker-based kinematics, carried into the windows (their
+/// inverse kinematics) and the fold.
 struct KinematicsRun {
     subject: Subject,
     model: Model,
     markers: crate::kinematics::protocol::MarkerSet,
-    quality: IkQuality,
-    summary: KinematicsSummary,
+    /// The protocol's name and how the subject was calibrated, for the summary.
+    protocol: String,
+    calibration: String,
+    /// The marker track's topic and names as the protocol names them (subject prefix
+    /// stripped; the track's column order).
+    topic: String,
+    names: Vec<String>,
 }
 
 /// Whether the segment motion comes from the markers: `--kinematics markers`, or `auto` with
@@ -428,23 +436,25 @@ fn kinematics_from_markers(
     }
 }
 
-/// Stage 1b: subject → protocol → static calibration → inverse kinematics of every marker
-/// frame → a pose track (recorded poses, if any, are replaced).
-fn markers_to_poses(
+/// Stage 1b: subject → protocol → static calibration. Only the static frames are read: the
+/// `--static` trial (short, read whole), or the `--static-time` range / first
+/// [`KinematicsOptions::first_frames`] seconds of the trial itself (one slice of the
+/// windowed reader, or of the recording in memory).
+fn calibrate_markers(
     input: &Path,
     opts: &ProcessOptions,
     rec: &Recording,
-    warnings: &mut Vec<Warning>,
-) -> Result<(KinematicsRun, crate::recording::PoseTrack)> {
+    reader: Option<&io::window::WindowedReader>,
+) -> Result<KinematicsRun> {
     let k = &opts.kinematics;
-    let Some(track) = rec.markers.as_ref() else {
+    let Some(whole) = rec.markers.as_ref() else {
         return Err(Error::BadOption(
             "--kinematics markers: the recording has no marker channel".into(),
         ));
     };
     // Vicon labels markers `SUBJECT:NAME`; protocols name them without the subject.
-    let stripped = kin_stage::strip_subject_prefix(track);
-    let track = stripped.as_ref().unwrap_or(track);
+    let names =
+        kin_stage::strip_subject_prefix_names(&whole.names).unwrap_or_else(|| whole.names.clone());
     // The subject and its calibration: a saved one, or calibrated now.
     let (subject, cal) = match &k.subject_file {
         Some(path) => {
@@ -463,14 +473,46 @@ fn markers_to_poses(
         None => {
             let subject = resolve_subject(input, opts, rec)?;
             let base = load_model(opts.model_file.as_deref(), &subject, &opts.variant)?;
-            let protocol = kin_stage::resolve_protocol(k.protocol.as_deref(), &track.names)?;
+            let protocol = kin_stage::resolve_protocol(k.protocol.as_deref(), &names)?;
             let static_rec = match (&k.static_trial, k.calibrate) {
                 (Some(p), true) => Some(io::read_recording(p, &opts.topics)?),
                 _ => None,
             };
-            let source = match (&static_rec, k.calibrate) {
-                (_, false) => kin_stage::StaticSource::Nominal,
-                (Some(sr), true) => {
+            // The trial's own static frames: the samples of their time range only.
+            let own = match (&static_rec, k.calibrate) {
+                (None, true) => {
+                    let t0 = match reader {
+                        Some(r) => r
+                            .markers
+                            .as_ref()
+                            .and_then(|i| condition::SampleTimes::each(i).next()),
+                        None => whole.times.first().copied(),
+                    }
+                    .unwrap_or(0.0);
+                    let range = k.static_time.map_or(t0..t0 + k.first_frames, |(a, b)| a..b);
+                    let (slice, _) = match reader {
+                        Some(r) => r.slice(range.start, range.end)?,
+                        None => condition::slice_recording(rec, range.start, range.end),
+                    };
+                    // No marker sample in the range: an empty track, which calibration refuses
+                    // with the range in its message.
+                    let mut track = slice.markers.unwrap_or_else(|| MarkerTrack {
+                        topic: whole.topic.clone(),
+                        names: names.clone(),
+                        times: Vec::new(),
+                        positions: Vec::new(),
+                    });
+                    // The slice has the whole track's columns; name them as the protocol does.
+                    if track.names.len() == names.len() {
+                        track.names = names.clone();
+                    }
+                    Some((track, range))
+                }
+                _ => None,
+            };
+            let source = match (&static_rec, &own, k.calibrate) {
+                (_, _, false) => kin_stage::StaticSource::Nominal,
+                (Some(sr), _, true) => {
                     let st = sr.markers.as_ref().ok_or_else(|| Error::MissingChannel {
                         path: PathBuf::from(&sr.source),
                         role: "static-trial markers".into(),
@@ -482,11 +524,13 @@ fn markers_to_poses(
                         .map_or(st.times[0]..st.times[st.times.len() - 1], |(a, b)| a..b);
                     kin_stage::StaticSource::Track(st, range, format!("static trial {}", sr.source))
                 }
-                (None, true) => {
-                    let t0 = track.times.first().copied().unwrap_or(0.0);
-                    let range = k.static_time.map_or(t0..t0 + k.first_frames, |(a, b)| a..b);
-                    kin_stage::StaticSource::Track(track, range, "the trial's first frames".into())
-                }
+                (None, Some((track, range)), true) => kin_stage::StaticSource::Track(
+                    track,
+                    range.clone(),
+                    "the trial's first frames".into(),
+                ),
+                // Not reached: `own` is set whenever there is no static trial to calibrate on.
+                (None, None, true) => kin_stage::StaticSource::Nominal,
             };
             let cal = kin_stage::calibrate_subject(&base, &subject, &protocol, source, &k.ik)?;
             (subject, cal)
@@ -495,42 +539,29 @@ fn markers_to_poses(
     if let Some(path) = &k.save_subject {
         std::fs::write(path, cal.saved.to_toml()?).map_err(|e| Error::io(path, e))?;
     }
-    let (poses, quality) = kin_stage::solve_track(&cal, track, &k.ik, warnings)?;
-    let summary = kinematics_summary(&cal, &quality);
-    Ok((
-        KinematicsRun {
-            subject,
-            model: cal.model,
-            markers: cal.markers,
-            quality,
-            summary,
-        },
-        poses,
-    ))
-}
-
-fn kinematics_summary(cal: &kin_stage::CalibratedModel, q: &IkQuality) -> KinematicsSummary {
-    let rms: Vec<f64> = q
-        .frames
-        .iter()
-        .map(|f| f.rms)
-        .filter(|r| r.is_finite())
-        .collect();
-    let mut worst_count = vec![0usize; q.markers.len()];
-    for f in &q.frames {
-        if let Some(m) = f.worst_marker {
-            worst_count[m] += 1;
-        }
-    }
-    let worst = (0..worst_count.len()).max_by_key(|&m| worst_count[m]);
-    KinematicsSummary {
+    Ok(KinematicsRun {
+        subject,
         protocol: cal.saved.protocol.clone(),
         calibration: cal.how.clone(),
-        mean_rms: rms.iter().sum::<f64>() / rms.len().max(1) as f64,
-        max_rms: rms.iter().copied().fold(0.0, f64::max),
-        worst_marker: worst.map_or(String::new(), |m| q.markers[m].clone()),
+        model: cal.model,
+        markers: cal.markers,
+        topic: whole.topic.clone(),
+        names,
+    })
+}
+
+/// The run's summary from the inverse kinematics' running aggregates.
+fn kinematics_summary(k: &KinematicsRun, q: &kin_stage::IkStats) -> KinematicsSummary {
+    KinematicsSummary {
+        protocol: k.protocol.clone(),
+        calibration: k.calibration.clone(),
+        mean_rms: q.mean_rms(),
+        max_rms: q.max_rms,
+        worst_marker: q
+            .worst_marker()
+            .map_or(String::new(), |m| k.markers.names[m].clone()),
         mean_iterations: q.mean_iterations(),
-        frames_flagged: q.frames.iter().filter(|f| f.n_flagged > 0).count(),
+        frames_flagged: q.frames_flagged,
     }
 }
 
@@ -541,75 +572,45 @@ struct FittedMarkers {
     positions: Vec<nalgebra::Vector3<f64>>,
 }
 
-/// The kinematics quality channel: `/quality/kinematics` per marker frame (stamped at the
-/// marker sample it was solved at).
+/// One message of the kinematics quality channel, `/quality/kinematics`: the fit of one
+/// marker sample, stamped at that sample's time, written as it is solved.
 fn write_kinematics_quality(
     writer: &mut OutputWriter,
+    ch: io::ChannelId,
     rec: &Recording,
     k: &KinematicsRun,
-    summary: &mut Summary,
+    f: &kin_stage::SolvedFrame<'_>,
+    json: &mut JsonObject,
+    flagged: &mut String,
 ) -> Result<()> {
-    let (Some(track), Some(poses)) = (rec.markers.as_ref(), rec.poses.as_ref()) else {
-        return Ok(());
-    };
-    let stripped = kin_stage::strip_subject_prefix(track);
-    let track = stripped.as_ref().unwrap_or(track);
-    let model = &k.model;
-    let ns = model.segments.len();
-    let ch = writer.add_channel(
-        channels::QUALITY_KINEMATICS,
-        io::schema::KINEMATICS_QUALITY,
-        io::schema::KINEMATICS_QUALITY_SCHEMA,
-    )?;
-    let mut json = JsonObject::new();
-    let mut frame_poses = vec![nalgebra::Isometry3::identity(); ns];
-    let mut flagged = String::new();
-    for (f, r) in k.quality.frames.iter().enumerate() {
-        for (s, p) in frame_poses.iter_mut().enumerate() {
-            let i = f * poses.segments.len() + s;
-            *p = nalgebra::Isometry3::from_parts(poses.origins[i].into(), poses.rotations[i]);
+    let r = f.result;
+    flagged.clear();
+    for (seg, _) in k.model.segments.iter().zip(f.flagged).filter(|x| *x.1) {
+        if !flagged.is_empty() {
+            flagged.push(',');
         }
-        flagged.clear();
-        for s in 0..ns {
-            if k.quality.flagged[f * ns + s] {
-                if !flagged.is_empty() {
-                    flagged.push(',');
-                }
-                flagged.push_str(&model.segments[s].name);
-            }
-        }
-        json.clear();
-        json.open("fit")
-            .num("rms", r.rms)
-            .num("worst", r.worst)
-            .str(
-                "worst_marker",
-                r.worst_marker.map_or("", |m| k.quality.markers[m].as_str()),
-            )
-            .num("markers_present", r.n_present as f64)
-            .num("iterations", r.iterations as f64)
-            .bool("converged", r.converged)
-            .str("flagged_segments", &flagged)
-            .num("n_flagged", r.n_flagged as f64)
-            .close();
-        json.open("marker_error");
-        for (name, e) in k.quality.markers.iter().zip(kin_stage::marker_errors(
-            &k.markers,
-            track,
-            f,
-            &frame_poses,
-        )) {
-            json.num(name, e);
-        }
-        json.close();
-        writer.write(ch, log_time(rec, track.times[f]), json.finish().as_bytes())?;
+        flagged.push_str(&seg.name);
     }
-    *summary
-        .channels
-        .entry(channels::QUALITY_KINEMATICS.to_string())
-        .or_default() += k.quality.frames.len() as u64;
-    summary.kinematics = Some(k.summary.clone());
-    Ok(())
+    json.clear();
+    json.open("fit")
+        .num("rms", r.rms)
+        .num("worst", r.worst)
+        .str(
+            "worst_marker",
+            r.worst_marker.map_or("", |m| k.markers.names[m].as_str()),
+        )
+        .num("markers_present", r.n_present as f64)
+        .num("iterations", r.iterations as f64)
+        .bool("converged", r.converged)
+        .str("flagged_segments", flagged)
+        .num("n_flagged", r.n_flagged as f64)
+        .close();
+    json.open("marker_error");
+    for (name, &e) in k.markers.names.iter().zip(f.marker_error) {
+        json.num(name, e);
+    }
+    json.close();
+    writer.write(ch, log_time(rec, f.time), json.finish().as_bytes())
 }
 
 /// `/markers/fitted` for one window: the calibrated markers at the conditioned poses, on the
@@ -732,6 +733,9 @@ struct WindowSource<'a> {
     reader: Option<&'a io::window::WindowedReader>,
     ids: [Option<io::ChannelId>; 2],
     fitted_id: Option<io::ChannelId>,
+    /// The inverse kinematics, sample by sample across the windows (with `kin`).
+    ik: Option<kin_stage::StreamingIk<'a>>,
+    quality_id: Option<io::ChannelId>,
 }
 
 impl<'a> WindowSource<'a> {
@@ -740,9 +744,24 @@ impl<'a> WindowSource<'a> {
         opts: &'a ProcessOptions,
         kin: Option<&'a KinematicsRun>,
         reader: Option<&'a io::window::WindowedReader>,
+        warnings: &mut Vec<Warning>,
     ) -> Result<Self> {
+        let ik = match kin {
+            Some(k) => {
+                let (ik, absent) = kin_stage::StreamingIk::new(
+                    &k.model,
+                    &k.markers,
+                    &k.names,
+                    &k.topic,
+                    &opts.kinematics.ik,
+                )?;
+                warnings.extend(kin_stage::absent_warning(&k.topic, &absent));
+                Some(ik)
+            }
+            None => None,
+        };
         let source = PathBuf::from(&rec.source);
-        let input = match reader {
+        let mut input = match reader {
             None => condition::PlanInput::of(rec, &source),
             Some(r) => condition::PlanInput {
                 source: &source,
@@ -767,6 +786,10 @@ impl<'a> WindowSource<'a> {
                     .map(|(p, i)| (p.topic.as_str(), i as &dyn condition::SampleTimes)),
             },
         };
+        if kin.is_some() {
+            // The fitted poses are sampled at the marker samples (and replace recorded ones).
+            input.poses = input.markers.map(|(_, t)| (IK_POSE_TOPIC, t));
+        }
         let plan = condition::plan(&input, &opts.condition)?;
         let overlap = plan.overlap(&opts.condition)?;
         if !(opts.window.is_finite() && opts.window > 0.0) {
@@ -788,19 +811,32 @@ impl<'a> WindowSource<'a> {
             reader,
             ids: [None, None],
             fitted_id: None,
+            ik,
+            quality_id: None,
         })
     }
 
-    /// The whole-track index of window `w`'s first pose sample.
+    /// The whole-track index of window `w`'s first pose sample (with the inverse
+    /// kinematics, its first marker sample).
     fn pose_start(&self, w: usize) -> usize {
         let Some(keep) = self.windows.get(w) else {
             return 0;
         };
         let (a, b) = condition::slice_span(&self.plan, keep, self.overlap);
-        match (self.reader, &self.rec.poses) {
-            (Some(r), _) => r.poses.as_ref().map_or(0, |i| i.count_before(a)),
-            (None, Some(p)) => condition::resample::range_within(&p.times, a, b, 0.0).start,
-            (None, None) => 0,
+        let first = |times: &[f64]| condition::resample::range_within(times, a, b, 0.0).start;
+        match (self.reader, self.ik.is_some()) {
+            (Some(r), true) => r.markers.as_ref().map_or(0, |i| i.count_before(a)),
+            (Some(r), false) => r.poses.as_ref().map_or(0, |i| i.count_before(a)),
+            (None, true) => self.rec.markers.as_ref().map_or(0, |m| first(&m.times)),
+            (None, false) => self.rec.poses.as_ref().map_or(0, |p| first(&p.times)),
+        }
+    }
+
+    /// The kinematics summary and the inverse kinematics' warnings, after the last window.
+    fn finish(&self, summary: &mut Summary, warnings: &mut Vec<Warning>) {
+        if let (Some(ik), Some(k)) = (&self.ik, self.kin) {
+            summary.kinematics = Some(kinematics_summary(k, &ik.stats));
+            warnings.extend(ik.warnings(&k.topic));
         }
     }
 
@@ -818,10 +854,41 @@ impl<'a> WindowSource<'a> {
         };
         self.next += 1;
         let (a, b) = condition::slice_span(&self.plan, &keep, self.overlap);
-        let (slice, start) = match self.reader {
+        let (mut slice, mut start) = match self.reader {
             Some(r) => r.slice(a, b)?,
             None => condition::slice_recording(self.rec, a, b),
         };
+        // Inverse kinematics of the slice's marker samples (each solved once, in order, the
+        // overlap's from the cache): its fitted poses are the slice's poses.
+        let next_start = self.pose_start(w + 1);
+        if let (Some(ik), Some(k)) = (self.ik.as_mut(), self.kin) {
+            slice.poses = None;
+            if let Some(m) = slice.markers.as_ref() {
+                let ch = match self.quality_id {
+                    Some(c) => c,
+                    None => *self.quality_id.insert(writer.add_channel(
+                        channels::QUALITY_KINEMATICS,
+                        io::schema::KINEMATICS_QUALITY,
+                        io::schema::KINEMATICS_QUALITY_SCHEMA,
+                    )?),
+                };
+                let (rec, mut json, mut flagged, mut n) =
+                    (self.rec, JsonObject::new(), String::new(), 0u64);
+                let poses = ik.solve_slice(m, start.markers, |f| {
+                    n += 1;
+                    write_kinematics_quality(writer, ch, rec, k, &f, &mut json, &mut flagged)
+                })?;
+                *summary
+                    .channels
+                    .entry(channels::QUALITY_KINEMATICS.to_string())
+                    .or_default() += n;
+                slice.poses = Some(poses);
+                start.poses = start.markers;
+            }
+            if w + 1 < self.windows.len() {
+                ik.release_before(next_start);
+            }
+        }
         for wn in &slice.warnings {
             // The reader's warnings of this window's messages (reordering, duplicates).
             if !warnings.contains(wn) {
@@ -845,12 +912,7 @@ impl<'a> WindowSource<'a> {
         }
         write_conditioned(writer, self.rec, &cond, &mut self.ids, summary, progress)?;
         let fitted = match self.kin {
-            Some(k) => {
-                if w == 0 {
-                    write_kinematics_quality(writer, self.rec, k, summary)?;
-                }
-                write_fitted(writer, self.rec, &cond, k, &mut self.fitted_id, summary)?
-            }
+            Some(k) => write_fitted(writer, self.rec, &cond, k, &mut self.fitted_id, summary)?,
             None => None,
         };
         Ok(Some((cond, fitted)))
@@ -1535,6 +1597,28 @@ pub fn synth_recording(
             )))
         }
     })
+}
+
+/// The synthetic walk (whole-body model, synth subject) as a marker session: the walk's 3-D
+/// markers (the synth protocol, plus Gaussian noise of `noise` m per coordinate from `seed`)
+/// and its two plates, without segment poses — what the inverse kinematics takes
+/// (`bodyload synth --motion walking --markers`).
+pub fn synth_marker_walk(duration: f64, rate: f64, seed: u64, noise: f64) -> Result<Recording> {
+    let walk = crate::synth::WalkOptions {
+        duration,
+        rate,
+        ..Default::default()
+    };
+    let model = load_model(None, &walk.subject, "whole-body")?;
+    let mut rec = crate::synth::walking_recording(&model, &walk)?;
+    let set = crate::kinematics::protocol::synth_protocol()?.bind(&model)?;
+    let truth = crate::synth::walking(&model, &walk)?;
+    rec.poses = None;
+    rec.markers = Some(crate::synth::markers::walking_marker_track(
+        &set, &truth, noise, seed,
+    )?);
+    rec.source.push_str(", as markers");
+    Ok(rec)
 }
 
 /// SHA-256 (hex) of the model data a run uses (the embedded standard model or `--model`),

@@ -6,10 +6,10 @@
 //! Each step is one function so that the pipeline reads as the list above:
 //! [`resolve_protocol`] (by name, file, or auto-detected from the marker names),
 //! [`calibrate_subject`] (a saved [`CalibratedSubject`], a static trial, or the first frames of
-//! the trial itself), [`solve_track`] (warm-started IK), and [`fitted_markers`] (the model's
+//! the trial itself), [`StreamingIk`] (warm-started IK, window by window), and [`fitted_markers`] (the model's
 //! markers at the conditioned poses, for display and for checking the fit).
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
@@ -17,7 +17,7 @@ use nalgebra::{Isometry3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::calibrate::{calibrate, scale_model};
-use super::ik::{ik_pose_track_with_set, IkOptions, IkQuality};
+use super::ik::{FrameResult, IkOptions, IkSolver};
 use super::protocol::{parse_protocol, MarkerSet, Protocol};
 use crate::model::Model;
 use crate::recording::{MarkerTrack, PoseTrack, Subject};
@@ -351,46 +351,306 @@ pub fn calibrate_subject(
     })
 }
 
-/// Warm-started inverse kinematics of every frame of `track`: segment poses (named by the
-/// standard segment each model segment moves as, so the pose conditioning and the fold
-/// treat them as recorded poses) and the per-frame fit quality. Warns about protocol markers
-/// the track never has.
-pub fn solve_track(
-    cal: &CalibratedModel,
-    track: &MarkerTrack,
-    ik: &IkOptions,
-    warnings: &mut Vec<Warning>,
-) -> Result<(PoseTrack, IkQuality)> {
-    let (mut poses, quality) = ik_pose_track_with_set(&cal.model, &cal.markers, track, ik)?;
-    poses.segments = cal
-        .model
-        .segments
-        .iter()
-        .map(|s| s.merged.first().unwrap_or(&s.name).clone())
-        .collect();
-    if !quality.absent.is_empty() {
-        warnings.push(Warning {
-            topic: Some(track.topic.clone()),
-            time_s: None,
-            message: format!(
-                "{} protocol markers are not in the recording and are left out of the fit: {}",
-                quality.absent.len(),
-                quality.absent.join(", ")
-            ),
-        });
+/// One marker sample just solved by [`StreamingIk`], as the quality channel reports it.
+pub struct SolvedFrame<'s> {
+    /// Sample time, s since the recording's start.
+    pub time: f64,
+    /// What the solve achieved.
+    pub result: &'s FrameResult,
+    /// Distance from each fitted marker of the set to its measurement, m (NaN where not
+    /// measured), in the set's order.
+    pub marker_error: &'s [f64],
+    /// Per model segment: flagged (fewer than `min_markers` markers present).
+    pub flagged: &'s [bool],
+}
+
+/// Running aggregates of an inverse-kinematics run (constant memory: one counter per marker),
+/// for the run's summary: the same figures a per-frame record would give.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct IkStats {
+    /// Frames solved.
+    pub frames: usize,
+    /// Sum of the finite frame marker RMS values, m.
+    pub rms_sum: f64,
+    /// Frames with a finite marker RMS.
+    pub rms_frames: usize,
+    /// Largest frame marker RMS, m.
+    pub max_rms: f64,
+    /// Sum of Gauss–Newton iterations.
+    pub iterations: usize,
+    /// Per marker of the set: frames in which it was the worst.
+    pub worst_count: Vec<usize>,
+    /// Frames with at least one flagged segment.
+    pub frames_flagged: usize,
+    /// Frames whose solve did not converge.
+    pub not_converged: usize,
+}
+
+impl IkStats {
+    fn add(&mut self, r: &FrameResult) {
+        self.frames += 1;
+        if r.rms.is_finite() {
+            self.rms_sum += r.rms;
+            self.rms_frames += 1;
+            self.max_rms = self.max_rms.max(r.rms);
+        }
+        self.iterations += r.iterations;
+        if let Some(m) = r.worst_marker {
+            if let Some(c) = self.worst_count.get_mut(m) {
+                *c += 1;
+            }
+        }
+        self.frames_flagged += usize::from(r.n_flagged > 0);
+        self.not_converged += usize::from(!r.converged);
     }
-    let bad = quality.frames.iter().filter(|f| !f.converged).count();
-    if bad > 0 {
-        warnings.push(Warning {
-            topic: Some(track.topic.clone()),
+
+    /// Mean over frames of the marker RMS, m (0 without any finite one).
+    pub fn mean_rms(&self) -> f64 {
+        self.rms_sum / self.rms_frames.max(1) as f64
+    }
+
+    /// Mean Gauss–Newton iterations per frame.
+    pub fn mean_iterations(&self) -> f64 {
+        if self.frames == 0 {
+            return 0.0;
+        }
+        self.iterations as f64 / self.frames as f64
+    }
+
+    /// The marker (index in the set) most often worst (the last of equals), if any frame had
+    /// one.
+    pub fn worst_marker(&self) -> Option<usize> {
+        (0..self.worst_count.len()).max_by_key(|&m| self.worst_count[m])
+    }
+}
+
+/// Warm-started inverse kinematics of a marker track delivered in overlapping time slices
+/// (the windows of `process`): every marker sample is solved exactly once, in order, by one
+/// [`IkSolver`] whose warm start runs across the slices, so the poses are bit for bit those
+/// of one pass over the whole track ([`super::ik::ik_pose_track_with_set`]). Samples of a
+/// slice that an earlier slice already solved come from a cache of fitted poses, which
+/// [`StreamingIk::release_before`] trims to the next slice's start: memory is one overlap's
+/// poses, not the recording's.
+pub struct StreamingIk<'a> {
+    set: &'a MarkerSet,
+    solver: IkSolver<'a>,
+    /// Per marker of the set, its column in the track (`None`: not in the recording).
+    cols: Vec<Option<usize>>,
+    /// Columns of the track the slices must have.
+    n_cols: usize,
+    /// Pose names: the standard segment each model segment moves as.
+    segments: Vec<String>,
+    /// Whole-track index of the next sample to solve.
+    next: usize,
+    /// Whole-track index of the cache's first sample.
+    cache_start: usize,
+    /// Fitted poses of samples `cache_start..next`, sample-major (one per model segment).
+    cache: VecDeque<Isometry3<f64>>,
+    measured: Vec<Vector3<f64>>,
+    errors: Vec<f64>,
+    /// Running aggregates of the samples solved so far.
+    pub stats: IkStats,
+}
+
+impl<'a> StreamingIk<'a> {
+    /// A solver of `set` on `model` for a track whose markers are named `names` (every
+    /// slice carries these columns, in this order). Also returns the protocol markers the
+    /// track never has. Errors when no marker of the set is in the track.
+    pub fn new(
+        model: &'a Model,
+        set: &'a MarkerSet,
+        names: &[String],
+        topic: &str,
+        ik: &IkOptions,
+    ) -> Result<(Self, Vec<String>)> {
+        let cols: Vec<Option<usize>> = set
+            .names
+            .iter()
+            .map(|n| names.iter().position(|m| m == n))
+            .collect();
+        if cols.iter().all(Option::is_none) {
+            return Err(Error::MissingChannel {
+                path: topic.into(),
+                role: "protocol marker".into(),
+                available: names.join(", "),
+                hint: "none of the protocol's markers is in the marker track; choose the \
+                       protocol of this recording (--protocol FILE)"
+                    .into(),
+            });
+        }
+        let absent = set
+            .names
+            .iter()
+            .zip(&cols)
+            .filter(|(_, c)| c.is_none())
+            .map(|(n, _)| n.clone())
+            .collect();
+        let segments = model
+            .segments
+            .iter()
+            .map(|s| s.merged.first().unwrap_or(&s.name).clone())
+            .collect();
+        Ok((
+            StreamingIk {
+                set,
+                solver: IkSolver::new(model, set, ik.clone())?,
+                cols,
+                n_cols: names.len(),
+                segments,
+                next: 0,
+                cache_start: 0,
+                cache: VecDeque::new(),
+                measured: vec![Vector3::repeat(f64::NAN); set.len()],
+                errors: vec![f64::NAN; set.len()],
+                stats: IkStats {
+                    worst_count: vec![0; set.len()],
+                    ..IkStats::default()
+                },
+            },
+            absent,
+        ))
+    }
+
+    /// The segment poses of every sample of `slice`, whose first sample is sample `start` of
+    /// the whole track (topic `/segments/poses_ik`, the times of `slice`). Samples not solved
+    /// before are solved now, in order, and handed to `solved` (for the quality channel and
+    /// its running aggregates, [`StreamingIk::stats`]).
+    ///
+    /// Errors when the slice skips samples after the last solved one or starts before the
+    /// cache (slices must come in time order, each overlapping or touching the one before),
+    /// when its columns are not the track's, and as [`IkSolver::solve`].
+    pub fn solve_slice(
+        &mut self,
+        slice: &MarkerTrack,
+        start: usize,
+        mut solved: impl FnMut(SolvedFrame<'_>) -> Result<()>,
+    ) -> Result<PoseTrack> {
+        let ns = self.segments.len();
+        let nf = slice.times.len();
+        let internal = |what: String| {
+            Error::BadOption(format!(
+                "inverse kinematics of {}: {what} (a bug in the windowing; please report it)",
+                slice.topic
+            ))
+        };
+        if slice.names.len() != self.n_cols || slice.positions.len() != nf * self.n_cols {
+            return Err(internal(format!(
+                "a slice of {} markers × {nf} frames, for a track of {} markers",
+                slice.names.len(),
+                self.n_cols
+            )));
+        }
+        if nf > 0 && (start < self.cache_start || start > self.next) {
+            return Err(internal(format!(
+                "a slice from sample {start}, but samples {}..{} are the ones known",
+                self.cache_start, self.next
+            )));
+        }
+        let mut origins = Vec::with_capacity(nf * ns);
+        let mut rotations = Vec::with_capacity(nf * ns);
+        let nan = Vector3::repeat(f64::NAN);
+        for f in 0..nf {
+            let g = start + f;
+            if g < self.next {
+                let at = (g - self.cache_start) * ns;
+                for p in self.cache.range(at..at + ns) {
+                    origins.push(p.translation.vector);
+                    rotations.push(p.rotation);
+                }
+                continue;
+            }
+            for (y, c) in self.measured.iter_mut().zip(&self.cols) {
+                *y = c.map_or(nan, |c| slice.positions[f * self.n_cols + c]);
+            }
+            let r = self.solver.solve(&self.measured)?;
+            let poses = self.solver.poses();
+            for (k, (e, y)) in self.errors.iter_mut().zip(&self.measured).enumerate() {
+                *e = if y.iter().all(|c| c.is_finite()) {
+                    (poses[self.set.segment[k]]
+                        .transform_point(&self.set.offset[k].into())
+                        .coords
+                        - y)
+                        .norm()
+                } else {
+                    f64::NAN
+                };
+            }
+            self.stats.add(&r);
+            solved(SolvedFrame {
+                time: slice.times[f],
+                result: &r,
+                marker_error: &self.errors,
+                flagged: self.solver.flagged(),
+            })?;
+            for p in poses {
+                origins.push(p.translation.vector);
+                rotations.push(p.rotation);
+            }
+            self.cache.extend(poses.iter().copied());
+            self.next += 1;
+        }
+        Ok(PoseTrack {
+            topic: "/segments/poses_ik".into(),
+            segments: self.segments.clone(),
+            times: slice.times.clone(),
+            origins,
+            rotations,
+        })
+    }
+
+    /// Forget the cached poses of samples before `sample` (the next slice's first sample).
+    pub fn release_before(&mut self, sample: usize) {
+        let drop = sample.min(self.next).saturating_sub(self.cache_start);
+        self.cache.drain(..drop * self.segments.len());
+        self.cache_start += drop;
+    }
+
+    /// Cached poses (its memory: 56 bytes each).
+    pub fn cached(&self) -> usize {
+        self.cache.len()
+    }
+
+    /// Warnings of the whole run (samples that did not converge), once the last slice is
+    /// solved.
+    pub fn warnings(&self, topic: &str) -> Vec<Warning> {
+        let bad = self.stats.not_converged;
+        if bad == 0 {
+            return Vec::new();
+        }
+        vec![Warning {
+            topic: Some(topic.to_string()),
             time_s: None,
             message: format!(
                 "inverse kinematics did not converge in {bad} of {} frames (see /quality/kinematics)",
-                quality.frames.len()
+                self.stats.frames
             ),
-        });
+        }]
     }
-    Ok((poses, quality))
+}
+
+/// The warning for protocol markers the recording never has (from [`StreamingIk::new`]).
+pub fn absent_warning(topic: &str, absent: &[String]) -> Option<Warning> {
+    (!absent.is_empty()).then(|| Warning {
+        topic: Some(topic.to_string()),
+        time_s: None,
+        message: format!(
+            "{} protocol markers are not in the recording and are left out of the fit: {}",
+            absent.len(),
+            absent.join(", ")
+        ),
+    })
+}
+
+/// The marker names with a common subject prefix stripped (`A22:LASI` → `LASI`), as
+/// [`strip_subject_prefix`] does for a track.
+pub fn strip_subject_prefix_names(names: &[String]) -> Option<Vec<String>> {
+    let track = MarkerTrack {
+        topic: String::new(),
+        names: names.to_vec(),
+        times: Vec::new(),
+        positions: Vec::new(),
+    };
+    strip_subject_prefix(&track).map(|t| t.names)
 }
 
 /// The track with a common subject prefix stripped from its marker names (`A22:LASI` →
@@ -424,27 +684,86 @@ pub fn fitted_markers(set: &MarkerSet, poses: &[Isometry3<f64>], out: &mut Vec<V
     }));
 }
 
-/// Distance from each fitted marker to its measurement, m (NaN where not measured), of frame
-/// `f` of `track` at the solved `poses` of that frame.
-pub fn marker_errors(
-    set: &MarkerSet,
-    track: &MarkerTrack,
-    f: usize,
-    poses: &[Isometry3<f64>],
-) -> Vec<f64> {
-    (0..set.len())
-        .map(|k| {
-            let Some(c) = track.index_of(&set.names[k]) else {
-                return f64::NAN;
-            };
-            match track.get(f, c) {
-                Some(y) => (poses[set.segment[k]]
-                    .transform_point(&set.offset[k].into())
-                    .coords
-                    - y)
-                    .norm(),
-                None => f64::NAN,
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::ik::ik_pose_track_with_set;
+    use crate::kinematics::protocol::synth_protocol;
+
+    #[test]
+    fn streaming_ik_in_overlapping_slices_equals_one_pass() {
+        // Identity: solving a track in overlapping slices (each sample once, warm start
+        // carried, overlap samples from the cache) gives bit for bit the poses of one pass
+        // over the whole track (`ik_pose_track_with_set`), and the running aggregates equal
+        // those of its per-frame quality. Marker gaps (NaN for 0.3 s) straddle slice edges.
+        let rec = crate::pipeline::synth_marker_walk(2.0, 100.0, 1, 0.0).expect("synth");
+        let mut track = rec.markers.expect("markers");
+        let model = crate::pipeline::load_model(None, &rec.subject.expect("subject"), "whole-body")
+            .expect("model");
+        let set = synth_protocol()
+            .expect("protocol")
+            .bind(&model)
+            .expect("bind");
+        let nm = track.names.len();
+        for f in 40..70 {
+            for c in [0, 5, nm - 1] {
+                track.positions[f * nm + c] = Vector3::repeat(f64::NAN);
             }
-        })
-        .collect()
+        }
+        let ik = IkOptions::default();
+        let (whole, q) = ik_pose_track_with_set(&model, &set, &track, &ik).expect("whole");
+        let (mut s, absent) =
+            StreamingIk::new(&model, &set, &track.names, &track.topic, &ik).expect("new");
+        assert!(absent.is_empty());
+        // Slices [a, b) with b − a = 37 samples, each starting 12 samples before the last
+        // one's end (the overlap), the last to the end.
+        let nf = track.times.len();
+        let (mut origins, mut rotations, mut rms) = (Vec::new(), Vec::new(), Vec::new());
+        let ns = model.segments.len();
+        let mut a = 0;
+        loop {
+            let b = (a + 37).min(nf);
+            let slice = MarkerTrack {
+                topic: track.topic.clone(),
+                names: track.names.clone(),
+                times: track.times[a..b].to_vec(),
+                positions: track.positions[a * nm..b * nm].to_vec(),
+            };
+            let p = s
+                .solve_slice(&slice, a, |f| {
+                    rms.push(f.result.rms);
+                    Ok(())
+                })
+                .expect("slice");
+            assert_eq!(p.times, slice.times);
+            // Keep what this slice adds (its samples from the previous end on).
+            let from = origins.len() / ns;
+            origins.extend_from_slice(&p.origins[(from - a) * ns..]);
+            rotations.extend_from_slice(&p.rotations[(from - a) * ns..]);
+            // Cached samples of the overlap equal what was delivered before.
+            for i in 0..(from - a) * ns {
+                assert_eq!(p.origins[i], origins[a * ns + i]);
+            }
+            if b == nf {
+                break;
+            }
+            a = b - 12;
+            s.release_before(a);
+            assert!(s.cached() <= 12 * ns);
+        }
+        assert_eq!(origins, whole.origins);
+        assert_eq!(rotations, whole.rotations);
+        let rms_whole: Vec<f64> = q.frames.iter().map(|f| f.rms).collect();
+        assert_eq!(rms, rms_whole);
+        assert_eq!(s.stats.frames, nf);
+        assert_eq!(s.stats.mean_iterations(), q.mean_iterations());
+        // A slice that skips unsolved samples is refused.
+        let late = MarkerTrack {
+            topic: track.topic.clone(),
+            names: track.names.clone(),
+            times: vec![9.0],
+            positions: track.positions[..nm].to_vec(),
+        };
+        assert!(s.solve_slice(&late, nf + 1, |_| Ok(())).is_err());
+    }
 }
