@@ -1,9 +1,14 @@
 #!/usr/bin/env bash
 # Peak resident memory of `bodyload process` against the recording's length (issue 8): a
-# 10-minute and a 1-hour synthetic walking session at 100 Hz, whole-body model, measured with
-# GNU time's "Maximum resident set size". Prints one line per length and the ratio.
+# 10-minute and a 1-hour synthetic walking session at 100 Hz on a treadmill, whole-body model,
+# measured with GNU time's "Maximum resident set size". Two sessions:
+#   poses   — the walk's segment poses and two 1 kHz plates;
+#   markers — the walk's 88 markers (synth protocol) and the plates, no poses: calibration on
+#             the first 0.5 s, inverse kinematics window by window.
+# Prints one line per session and length, and the ratio of the two lengths per session.
 # Usage: benches/memory.sh [extra process options…]   (builds the release binary if needed)
-# MINUTES="10 60" (default) sets the two lengths compared, first the shorter.
+# MINUTES="10 60" (default) sets the two lengths compared, first the shorter;
+# SESSIONS="poses markers" (default) the sessions.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=${BODYLOAD:-${CARGO_TARGET_DIR:-target}/release/bodyload}
@@ -11,14 +16,25 @@ bin=${BODYLOAD:-${CARGO_TARGET_DIR:-target}/release/bodyload}
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
 declare -A rss secs
 read -r -a lengths <<< "${MINUTES:-10 60}"
-for minutes in "${lengths[@]}"; do
-  in="$tmp/walk-$minutes.mcap"
-  "$bin" synth --motion walking --treadmill --duration $((minutes * 60)) --rate 100 -o "$in" >/dev/null
-  /usr/bin/time -v "$bin" process "$in" -o "$tmp/out-$minutes.mcap" "$@" 2> "$tmp/time-$minutes.txt" >/dev/null
-  rss[$minutes]=$(awk -F': ' '/Maximum resident set size/ {print $2}' "$tmp/time-$minutes.txt")
-  secs[$minutes]=$(awk -F': ' '/Elapsed \(wall clock\)/ {print $2}' "$tmp/time-$minutes.txt")
-  printf '%3d min: input %6.1f MB, peak RSS %7.1f MB, wall %s\n' "$minutes" \
-    "$(echo "$(stat -c %s "$in") / 1048576" | bc -l)" "$(echo "${rss[$minutes]} / 1024" | bc -l)" "${secs[$minutes]}"
+read -r -a sessions <<< "${SESSIONS:-poses markers}"
+for session in "${sessions[@]}"; do
+  case $session in
+    poses) synth=() ;;
+    markers) synth=(--markers) ;;
+    *) echo "unknown session $session (poses, markers)" >&2; exit 2 ;;
+  esac
+  for minutes in "${lengths[@]}"; do
+    in="$tmp/walk-$session-$minutes.mcap"
+    "$bin" synth --motion walking --treadmill "${synth[@]}" --duration $((minutes * 60)) --rate 100 -o "$in" >/dev/null
+    /usr/bin/time -v "$bin" process "$in" -o "$tmp/out.mcap" "$@" 2> "$tmp/time.txt" >/dev/null
+    rss[$session-$minutes]=$(awk -F': ' '/Maximum resident set size/ {print $2}' "$tmp/time.txt")
+    secs[$session-$minutes]=$(awk -F': ' '/Elapsed \(wall clock\)/ {print $2}' "$tmp/time.txt")
+    printf '%-7s %3d min: input %6.1f MB, peak RSS %7.1f MB, wall %s\n' "$session" "$minutes" \
+      "$(echo "$(stat -c %s "$in") / 1048576" | bc -l)" \
+      "$(echo "${rss[$session-$minutes]} / 1024" | bc -l)" "${secs[$session-$minutes]}"
+    rm -f "$in" "$tmp/out.mcap"
+  done
+  short=${lengths[0]}; long=${lengths[1]}
+  printf '%-7s peak RSS %s min / %s min: %.2f×\n' "$session" "$long" "$short" \
+    "$(echo "${rss[$session-$long]} / ${rss[$session-$short]}" | bc -l)"
 done
-short=${lengths[0]}; long=${lengths[1]}
-printf 'peak RSS %s min / %s min: %.2f×\n' "$long" "$short" "$(echo "${rss[$long]} / ${rss[$short]}" | bc -l)"

@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use bodyload::io::write_recording_with_metadata;
-use bodyload::pipeline::{process, synth_recording, NoProgress, ProcessOptions};
+use bodyload::pipeline::{process, synth_marker_walk, synth_recording, NoProgress, ProcessOptions};
 use serde_json::Value;
 
 /// Messages of every JSON channel: topic → [(log time, payload)] in file order per topic.
@@ -189,21 +189,59 @@ fn markers_and_plates_windowed_equal_whole() {
 
 #[test]
 fn markers_to_ik_windowed_equals_whole() {
-    // Identity: the walking fixture's markers → protocol, calibration, inverse kinematics →
-    // conditioned fitted poses → dynamics; 0.7 s windows.
-    let input = Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/fixtures/walking.mcap"
-    ));
+    // Identity: a marker session (the synthetic walk's markers with 1 mm noise, plates, no
+    // poses) → calibration on the first 0.5 s → inverse kinematics window by window → fitted
+    // poses conditioned → dynamics, in 0.7 s windows vs one window. The inverse kinematics
+    // solves each marker sample once, in order, with its warm start carried across windows,
+    // so `/quality/kinematics` (its direct output: RMS, worst marker, iterations, every
+    // marker's error) is identical, message for message; every other channel agrees within
+    // 1e-9 of its peak (measured ~1e-12: the pose filters' round-off, as for recorded poses).
+    // Marker gaps straddle window edges (0.7, 1.4, 2.1, 2.8 s): 0.08 s ones are filled, 0.3 s
+    // ones stay missing, a marker missing in one frame drops out of that frame's fit.
     let d = tempfile::tempdir().unwrap();
+    let mut rec = synth_marker_walk(4.0, 100.0, 7, 1e-3).unwrap();
+    let m = rec.markers.as_mut().unwrap();
+    let n = m.names.len();
+    for (marker, from, to) in [
+        (3, 0.66, 0.74),
+        (10, 1.25, 1.55),
+        (20, 2.05, 2.13),
+        (40, 2.6, 2.9),
+        (60, 1.4, 1.4),
+    ] {
+        for (f, &t) in m.times.iter().enumerate() {
+            if t >= from - 1e-9 && t <= to + 1e-9 {
+                m.positions[f * n + marker] = nalgebra::Vector3::repeat(f64::NAN);
+            }
+        }
+    }
+    let input = d.path().join("markers.mcap");
+    write_recording_with_metadata(&input, &rec).unwrap();
     compare(
-        input,
+        &input,
         d.path(),
         no_muscles(),
         0.7,
-        "fixture walk",
+        "marker walk",
         &[],
         1e-9,
+    );
+    let (small, whole) = (
+        json_channels(&d.path().join("small.mcap")),
+        json_channels(&d.path().join("whole.mcap")),
+    );
+    let q = "/quality/kinematics";
+    assert_eq!(small[q].len(), 401, "one quality message per marker sample");
+    assert!(
+        small[q] == whole[q],
+        "{q} differs between windowed and whole"
+    );
+    // The fit did work: sub-millimetre RMS on the noisy markers, more than one iteration.
+    let rms = small[q][200].1["fit"]["rms"].as_f64().unwrap();
+    let iterations = small[q][200].1["fit"]["iterations"].as_f64().unwrap();
+    assert!(
+        rms > 1e-4 && rms < 3e-3 && iterations >= 1.0,
+        "{rms} {iterations}"
     );
 }
 
