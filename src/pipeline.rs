@@ -84,8 +84,10 @@ pub struct ProcessOptions {
 /// Topic of the segment poses fitted by the inverse kinematics.
 const IK_POSE_TOPIC: &str = "/segments/poses_ik";
 
-/// Default [`ProcessOptions::window`], s.
-pub const DEFAULT_WINDOW_S: f64 = 60.0;
+/// Default [`ProcessOptions::window`], s. Peak memory grows with the window, not the recording:
+/// with the 88-marker protocol a 60 s window peaks at ≈ 260 MB, 30 s at ≈ 145 MB, for ≈ 9 % more
+/// work in the overlaps.
+pub const DEFAULT_WINDOW_S: f64 = 30.0;
 
 impl Default for ProcessOptions {
     fn default() -> Self {
@@ -179,7 +181,7 @@ pub struct Summary {
     pub gaps_filled: usize,
     /// Marker gaps too long to fill.
     pub gaps_left: usize,
-    /// Largest root residual force over body weight (when dynamics ran).
+    /// Largest residual force over body weight (when dynamics ran).
     pub max_residual_force_bw: Option<f64>,
     /// The muscle stage's run summary: reserves, solver failures, energy (with
     /// `--recruitment on`).
@@ -219,7 +221,7 @@ impl std::fmt::Display for Summary {
             )?;
         }
         if let Some(r) = self.max_residual_force_bw {
-            writeln!(f, "  largest root residual force: {r:.3e} × body weight")?;
+            writeln!(f, "  largest residual force: {r:.3e} × body weight")?;
         }
         if let Some(t) = &self.tension {
             let reserve_frames: usize = t.groups.iter().map(|g| g.frames_with_reserve).sum();
