@@ -1,12 +1,15 @@
-//! Global inverse kinematics of the whole-body model (issue 4, performance): 58 markers (the
-//! synth protocol without its 10 hand markers and without the 20 extra leg, pelvis, arm and
-//! foot markers that give it 88: the hands are then held by the prior), the synthetic walk
-//! with 2 mm noise, one frame after another on one thread.
+//! Global inverse kinematics of the whole-body model (issue 4, performance): the synthetic
+//! walk with 2 mm noise, one frame after another on one thread, with 58 markers (the issue's
+//! 40–60: the synth protocol without its 10 hand markers and without the 20 extra leg,
+//! pelvis, arm and foot markers; the hands are then held by the prior) and with the full
+//! 88-marker synth protocol.
 //!
-//! Measured: the 100 frames of a 1 s walk solved warm-started (each frame from the previous
-//! ones) — frames/s = 100 / time. Same-run baseline: the same frames solved cold (every frame
+//! Measured: the 101 frames of a 1 s walk — frames/s = 101 / time — solved (1) warm-started
+//! from the constant-velocity prediction of the two previous frames (the default), and the
+//! same-run baselines (2) warm-started from the previous frame only and (3) cold (every frame
 //! from the standing posture with the root fitted to its markers), which is what a solver
-//! without a warm start pays.
+//! without a warm start pays. The mean Gauss–Newton iterations per frame are printed (all
+//! frames, and the warm frames after the first).
 
 use bodyload::kinematics::ik::{IkOptions, IkSolver};
 use bodyload::kinematics::protocol::{synth_protocol, MarkerSet};
@@ -48,33 +51,48 @@ fn bench(c: &mut Criterion) {
     let frames: Vec<Vec<Vector3<f64>>> = (0..track.n_frames())
         .map(|f| track.positions[f * nm..(f + 1) * nm].to_vec())
         .collect();
+    let track = walking_marker_track(&full, &truth, 0.002, 5).expect("markers");
+    let nm = track.n_markers();
+    let frames_full: Vec<Vec<Vector3<f64>>> = (0..track.n_frames())
+        .map(|f| track.positions[f * nm..(f + 1) * nm].to_vec())
+        .collect();
     let mut group = c.benchmark_group("ik");
     group.sample_size(10);
-    for (label, warm) in [("warm-started", true), ("baseline: cold start", false)] {
-        let ik = IkOptions {
-            warm_start: warm,
-            ..IkOptions::default()
-        };
-        let name = format!("{label}, {} markers, {} frames", set.len(), frames.len());
-        group.bench_function(&name, |b| {
-            b.iter(|| {
-                let mut s = IkSolver::new(&model, &set, ik.clone()).expect("solver");
-                let mut iterations = 0;
-                for y in &frames {
-                    iterations += s.solve(std::hint::black_box(y)).expect("solve").iterations;
-                }
-                iterations
-            })
-        });
-        let mut s = IkSolver::new(&model, &set, ik.clone()).expect("solver");
-        let it: usize = frames
-            .iter()
-            .map(|y| s.solve(y).expect("solve").iterations)
-            .sum();
-        println!(
-            "{label}: {:.2} iterations/frame",
-            it as f64 / frames.len() as f64
-        );
+    let modes = [
+        ("predicted warm start", true, true),
+        ("baseline: previous-frame warm start", true, false),
+        ("baseline: cold start", false, false),
+    ];
+    for (set, frames) in [(&set, &frames), (&full, &frames_full)] {
+        for (label, warm, predict) in modes {
+            let ik = IkOptions {
+                warm_start: warm,
+                predict,
+                ..IkOptions::default()
+            };
+            let name = format!("{label}, {} markers, {} frames", set.len(), frames.len());
+            group.bench_function(&name, |b| {
+                b.iter(|| {
+                    let mut s = IkSolver::new(&model, set, ik.clone()).expect("solver");
+                    let mut iterations = 0;
+                    for y in frames {
+                        iterations += s.solve(std::hint::black_box(y)).expect("solve").iterations;
+                    }
+                    iterations
+                })
+            });
+            let mut s = IkSolver::new(&model, set, ik.clone()).expect("solver");
+            let it: Vec<usize> = frames
+                .iter()
+                .map(|y| s.solve(y).expect("solve").iterations)
+                .collect();
+            let mean = |x: &[usize]| x.iter().sum::<usize>() as f64 / x.len() as f64;
+            println!(
+                "{name}: {:.2} iterations/frame ({:.2} after the first frame)",
+                mean(&it),
+                mean(&it[1..])
+            );
+        }
     }
     group.finish();
 }

@@ -14,9 +14,15 @@
 //! * a marker at `p` on segment s moves with the root and with every joint between s and the
 //!   root: `∂p/∂δt = I`, `∂p/∂δω = −[p − t_root]×`, `∂p/∂δω_j = −[p − c_j]×`
 //!   (a × (p − c) for a unit axis a);
-//! * warm start: the constant-angular-velocity prediction from the two previous frames
-//!   (`q ≈ (q₁·q₂⁻¹)·q₁`), or the previous frame, or — cold — the standing posture with the
-//!   root fitted rigidly to its own markers;
+//! * warm start: the constant-velocity prediction from the two previous frames
+//!   (`q = q₁·(q₂⁻¹·q₁)` per joint and for the root rotation, `t = 2t₁ − t₂`) when it fits the
+//!   markers better than the previous frame, else the previous frame, or — cold — the
+//!   standing posture with the root fitted rigidly to its own markers;
+//! * stopping: when the estimated distance of every model marker from its least-squares
+//!   position (the last step's largest marker motion times ρ/(1 − ρ), ρ the contraction of
+//!   successive steps) is below [`IkOptions::marker_tolerance`] or a small fraction of the
+//!   residual ([`IkOptions::noise_fraction`]): not tighter than the data can use, so a
+//!   predicted warm start takes about 2 iterations;
 //! * a segment with fewer than [`IkOptions::min_markers`] markers present is flagged and its
 //!   joint gets a weak prior `μ·|log(q_j·q_ref⁻¹)|²` towards the previous frame's solution
 //!   (μ = [`IkOptions::prior_weight`], m²/rad²), so a segment without markers holds still and
@@ -40,10 +46,21 @@ use crate::{Error, Result};
 pub struct IkOptions {
     /// Most Gauss–Newton iterations per frame (default 30).
     pub max_iterations: usize,
-    /// Convergence: the largest parameter increment of an iteration, rad or m (default 1e-5:
-    /// 0.0006° and 10 µm; the error left after such a Gauss–Newton step is of the order of
-    /// its square).
-    pub tolerance: f64,
+    /// Convergence, in metres of marker motion (default 1e-5 m = 10 µm, 1/10 of a good
+    /// optical system's accuracy): a frame stops when the estimated distance of every model
+    /// marker from its least-squares position is below this or below
+    /// [`IkOptions::noise_fraction`] of the residual. The estimate after a step that moved
+    /// the markers by at most `d` is `d·ρ/(1 − ρ)` (the geometric series of the remaining
+    /// steps), with ρ the observed contraction of the frame's last two steps (Gauss–Newton
+    /// converges linearly with a non-zero residual; quadratic convergence only makes the
+    /// estimate conservative), so the frame ends without a confirming step.
+    pub marker_tolerance: f64,
+    /// Convergence relative to the measurement noise (default 0.05): the frame also stops
+    /// when the estimated marker error left is below this fraction of the weighted RMS
+    /// marker residual `√(cost/Σw)` — an optimisation error that small adds
+    /// `noise_fraction²` (0.25 %) to the variance the noise already gives the pose. 0 makes
+    /// `marker_tolerance` the only rule.
+    pub noise_fraction: f64,
     /// Weight μ of the prior towards the previous frame on under-determined segments,
     /// m²/rad² (default 1e-4: one radian costs as much as a 1 cm marker error).
     pub prior_weight: f64,
@@ -53,16 +70,22 @@ pub struct IkOptions {
     /// Warm start from the previous frames (default true); `false` starts every frame cold
     /// from the standing posture (the bench baseline).
     pub warm_start: bool,
+    /// With `warm_start`, start from the constant-velocity prediction of the two previous
+    /// frames when it fits the markers better than the previous frame (default true;
+    /// `false`: the previous frame, the bench's second baseline).
+    pub predict: bool,
 }
 
 impl Default for IkOptions {
     fn default() -> Self {
         IkOptions {
             max_iterations: 30,
-            tolerance: 1e-5,
+            marker_tolerance: 1e-5,
+            noise_fraction: 0.05,
             prior_weight: 1e-4,
             min_markers: 3,
             warm_start: true,
+            predict: true,
         }
     }
 }
@@ -79,8 +102,11 @@ pub struct FrameResult {
     pub worst_marker: Option<usize>,
     /// Gauss–Newton iterations (normal-equation solves that were accepted).
     pub iterations: usize,
-    /// Whether the increment fell below the tolerance within `max_iterations`.
+    /// Whether the estimated marker error fell below the tolerance within `max_iterations`.
     pub converged: bool,
+    /// Whether the frame started from the constant-velocity prediction (false: cold, or the
+    /// previous frame).
+    pub predicted: bool,
     /// Markers present in this frame.
     pub n_present: usize,
     /// Segments flagged (fewer than `min_markers` markers present).
@@ -452,11 +478,13 @@ impl<'a> IkSolver<'a> {
             Translation3::from(self.root.translation.vector + dt),
             UnitQuaternion::from_scaled_axis(dw) * self.root.rotation,
         );
+        self.trial_root.rotation.renormalize();
         for (j, joint) in self.model.joints.iter().enumerate() {
             let c = 6 + 3 * j;
             let w = Vector3::new(d[c], d[c + 1], d[c + 2]);
             let rp = self.poses[joint.parent].rotation;
             self.trial_q[j] = UnitQuaternion::from_scaled_axis(rp.inverse() * w) * self.q[j];
+            self.trial_q[j].renormalize();
         }
         fk_into(
             self.model,
@@ -464,6 +492,18 @@ impl<'a> IkSolver<'a> {
             &self.trial_q,
             &mut self.trial_poses,
         );
+    }
+
+    /// The largest displacement of a model marker (every marker of the set, present or not)
+    /// between the current and the trial state, m.
+    fn marker_motion(&self) -> f64 {
+        let mut d = 0.0f64;
+        for (s, o) in self.set.segment.iter().zip(&self.set.offset) {
+            let a = self.poses[*s].transform_point(&(*o).into());
+            let b = self.trial_poses[*s].transform_point(&(*o).into());
+            d = d.max((a - b).norm_squared());
+        }
+        d.sqrt()
     }
 
     /// Solve one frame. `measured[k]` is marker k of the [`MarkerSet`] in the lab, m; a
@@ -491,29 +531,71 @@ impl<'a> IkSolver<'a> {
             *f = c < self.opts.min_markers;
             n_flagged += usize::from(*f);
         }
-        // Initial guess and the prior's reference.
+        // Initial guess and the prior's reference (the previous frame: a segment without
+        // markers holds still rather than drifting on at the predicted velocity).
+        let mut predicted = false;
         if !self.opts.warm_start || self.n_prev == 0 {
             self.cold_start(measured);
             self.ref_root = self.root;
             self.ref_q.copy_from_slice(&self.q);
+            fk_into(self.model, &self.root, &self.q, &mut self.poses);
         } else {
             let (r1, q1) = &self.prev[0];
             self.ref_root = *r1;
             self.ref_q.copy_from_slice(q1);
             self.root = *r1;
             self.q.copy_from_slice(q1);
+            fk_into(self.model, &self.root, &self.q, &mut self.poses);
+            if self.opts.predict && self.n_prev >= 2 {
+                // Constant velocity on the rotation manifold over one frame:
+                // q_pred = q₁·(q₂⁻¹·q₁) (the last relative rotation once more), the same for
+                // the root rotation, t_pred = 2·t₁ − t₂. Kept only if it fits the markers
+                // better than the previous frame (not after a big miss or a sudden stop).
+                let (r2, q2) = &self.prev[1];
+                self.trial_root = Isometry3::from_parts(
+                    Translation3::from(r1.translation.vector * 2.0 - r2.translation.vector),
+                    r1.rotation * (r2.rotation.inverse() * r1.rotation),
+                );
+                for ((t, a), b) in self.trial_q.iter_mut().zip(q1).zip(q2) {
+                    *t = a * (b.inverse() * a);
+                    // Products do not renormalise: without this the norm error grows by
+                    // 1 + √2 per frame (ε ← 2ε₁ + ε₂) and scales the segments.
+                    t.renormalize();
+                }
+                self.trial_root.rotation.renormalize();
+                fk_into(
+                    self.model,
+                    &self.trial_root,
+                    &self.trial_q,
+                    &mut self.trial_poses,
+                );
+                let c_pred =
+                    self.cost(&self.trial_root, &self.trial_q, &self.trial_poses, measured);
+                let c_prev = self.cost(&self.root, &self.q, &self.poses, measured);
+                if c_pred < c_prev {
+                    std::mem::swap(&mut self.root, &mut self.trial_root);
+                    std::mem::swap(&mut self.q, &mut self.trial_q);
+                    std::mem::swap(&mut self.poses, &mut self.trial_poses);
+                    predicted = true;
+                }
+            }
         }
-        fk_into(self.model, &self.root, &self.q, &mut self.poses);
         let mut cost = self.cost(&self.root, &self.q, &self.poses, measured);
         let n = self.n;
+        let w_present: f64 = (self.set.weight.iter().zip(&self.present))
+            .filter(|(_, &p)| p)
+            .map(|(w, _)| w)
+            .sum();
         let mut iterations = 0;
         let mut converged = false;
         let mut lambda = 0.0;
+        let mut last_moved = f64::NAN;
         'outer: while iterations < self.opts.max_iterations {
             self.build_normal_equations(measured);
             let max_diag = (0..n).map(|i| self.h[i * n + i]).fold(0.0, f64::max);
             let eps = 1e-12 * max_diag + 1e-18;
             let mut accepted = false;
+            let mut moved = f64::INFINITY;
             for _ in 0..12 {
                 self.a.copy_from_slice(&self.h);
                 for i in 0..n {
@@ -526,6 +608,7 @@ impl<'a> IkSolver<'a> {
                     }
                     cholesky_solve(&self.a, n, &mut self.delta);
                     self.apply_step();
+                    moved = self.marker_motion();
                     let trial =
                         self.cost(&self.trial_root, &self.trial_q, &self.trial_poses, measured);
                     if trial <= cost * (1.0 + 1e-12) + 1e-30 {
@@ -544,13 +627,32 @@ impl<'a> IkSolver<'a> {
                 lambda = if lambda == 0.0 { 1e-4 } else { lambda * 10.0 };
             }
             iterations += 1;
-            let step = self.delta.iter().fold(0.0f64, |m, d| m.max(d.abs()));
             if !accepted {
                 // No decrease even with heavy damping: at a minimum to round-off.
-                converged = step < self.opts.tolerance * 1e3;
+                converged = moved < self.opts.marker_tolerance * 1e3;
                 break 'outer;
             }
-            if step < self.opts.tolerance {
+            // Error left after this step ≈ moved·ρ/(1 − ρ) (geometric series of the
+            // remaining steps), ρ the contraction of this frame's last two steps; after the
+            // first step ρ = 1/2 is assumed (the step itself must be below the tolerance).
+            let rho = if last_moved.is_finite() {
+                (moved / last_moved).min(1.0)
+            } else {
+                0.5
+            };
+            last_moved = moved;
+            let residual = if w_present > 0.0 {
+                (cost / w_present).sqrt()
+            } else {
+                0.0
+            };
+            let tol = self
+                .opts
+                .marker_tolerance
+                .max(self.opts.noise_fraction * residual);
+            if moved < self.opts.marker_tolerance * 1e-3
+                || (rho < 1.0 && moved * rho < tol * (1.0 - rho))
+            {
                 converged = true;
                 break;
             }
@@ -584,6 +686,7 @@ impl<'a> IkSolver<'a> {
             worst_marker,
             iterations,
             converged,
+            predicted,
             n_present,
             n_flagged,
         })
