@@ -5,10 +5,10 @@
 //! 88-marker synth protocol.
 //!
 //! Measured: the 101 frames of a 1 s walk — frames/s = 101 / time — solved (1) warm-started
-//! from the constant-velocity prediction of the two previous frames (the default), and the
-//! same-run baselines (2) warm-started from the previous frame only and (3) cold (every frame
-//! from the standing posture with the root fitted to its markers), which is what a solver
-//! without a warm start pays. The mean Gauss–Newton iterations per frame are printed (all
+//! from the previous frame (the default), (2) warm-started from the constant-velocity
+//! prediction of the two previous frames where it fits a segment better (`predict`), and
+//! the same-run baseline (3) cold (every frame from the standing posture with the root fitted
+//! to its markers), which is what a solver without a warm start pays. The mean Gauss–Newton iterations per frame are printed (all
 //! frames, and the warm frames after the first).
 
 use bodyload::kinematics::ik::{IkOptions, IkSolver};
@@ -59,8 +59,8 @@ fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("ik");
     group.sample_size(10);
     let modes = [
+        ("previous-frame warm start", true, false),
         ("predicted warm start", true, true),
-        ("baseline: previous-frame warm start", true, false),
         ("baseline: cold start", false, false),
     ];
     for (set, frames) in [(&set, &frames), (&full, &frames_full)] {

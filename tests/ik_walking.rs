@@ -512,3 +512,78 @@ fn noisy_ik_is_the_linearised_least_squares_optimum() {
     }
     assert!(ratio < 0.1, "{ratio}");
 }
+
+/// The synth protocol without its 10 hand markers and the 20 redundant leg, pelvis, arm and
+/// foot markers: 58 markers, the 40–60 (the same subset as benches/ik.rs).
+fn subset_58(full: &MarkerSet) -> MarkerSet {
+    let dropped = [
+        "MC2", "MC5", "HND", "THB", "HNU", "MT2", "MELB", "FRP", "MKNE", "THP", "TRO", "MMAL",
+        "TIP", "TIL", "ILC",
+    ];
+    let keep: Vec<usize> = (0..full.len())
+        .filter(|&k| !dropped.iter().any(|d| full.names[k].get(1..) == Some(*d)))
+        .collect();
+    MarkerSet {
+        names: keep.iter().map(|&k| full.names[k].clone()).collect(),
+        segment: keep.iter().map(|&k| full.segment[k]).collect(),
+        offset: keep.iter().map(|&k| full.offset[k]).collect(),
+        weight: keep.iter().map(|&k| full.weight[k]).collect(),
+    }
+}
+
+/// Gauss–Newton iterations per warm frame (after the first) for the three starts — the
+/// constant-velocity prediction where it fits a segment better (`predict`), the previous
+/// frame (default), cold — on 2 s of walking with 88 and
+/// 58 markers, noise-free and with 2 mm noise (printed; the bench times the same). Checks the
+/// issue's "a warm-started solve should need 1–3 iterations" for both warm starts (mean, and
+/// the cold start needs more), and that every mode reaches the same fit: the mean marker RMS
+/// of each mode within 1 % (+0.1 µm) of the predicted start's (one least-squares optimum per
+/// frame; the stopping rule leaves ≲ 5 % of the residual). Observed: exact markers, 88:
+/// predicted 2.00, previous frame 2.29, cold 5.45; 2 mm noise, 88: 2.06, 2.00, 5.13; 58:
+/// 2.20, 2.00, 5.80 (so `predict` is off by default).
+#[test]
+fn warm_start_iterations_per_mode() {
+    let (m, full, truth) = setup(2.0);
+    let small = subset_58(&full);
+    assert_eq!(small.len(), 58);
+    for (set, noise) in [(&full, 0.0), (&full, 0.002), (&small, 0.002)] {
+        let track = walking_marker_track(set, &truth, noise, 7).expect("markers");
+        let mut line = format!("{} markers, noise {} mm:", set.len(), noise * 1e3);
+        let mut reference = None;
+        for (label, warm, predict) in [
+            ("predicted", true, true),
+            ("previous frame", true, false),
+            ("cold", false, false),
+        ] {
+            let opts = IkOptions {
+                warm_start: warm,
+                predict,
+                ..IkOptions::default()
+            };
+            let (_, q) = ik_pose_track_with_set(&m, set, &track, &opts).expect("ik");
+            let it = mean_warm_iterations(&q);
+            let rms = q.frames.iter().map(|r| r.rms).sum::<f64>() / q.frames.len() as f64;
+            let share = q.frames.iter().filter(|r| r.predicted).count();
+            line += &format!(
+                " {label} {it:.2} (marker RMS {:.4} mm{})",
+                rms * 1e3,
+                if predict {
+                    format!(", {share} frames used the prediction")
+                } else {
+                    String::new()
+                }
+            );
+            if warm {
+                assert!((1.0..=3.0).contains(&it), "{label}: {it}");
+            } else {
+                assert!(it > 3.0, "cold: {it}");
+            }
+            let r0 = *reference.get_or_insert(rms);
+            assert!(
+                (rms - r0).abs() <= 0.01 * r0 + 1e-7,
+                "{label}: {rms} vs {r0}"
+            );
+        }
+        println!("{line}");
+    }
+}

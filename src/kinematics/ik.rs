@@ -14,15 +14,16 @@
 //! * a marker at `p` on segment s moves with the root and with every joint between s and the
 //!   root: `∂p/∂δt = I`, `∂p/∂δω = −[p − t_root]×`, `∂p/∂δω_j = −[p − c_j]×`
 //!   (a × (p − c) for a unit axis a);
-//! * warm start: the constant-velocity prediction from the two previous frames
-//!   (`q = q₁·(q₂⁻¹·q₁)` per joint and for the root rotation, `t = 2t₁ − t₂`) when it fits the
-//!   markers better than the previous frame, else the previous frame, or — cold — the
-//!   standing posture with the root fitted rigidly to its own markers;
+//! * warm start: the previous frame, or (option [`IkOptions::predict`]) per segment, parents
+//!   first, the constant-velocity prediction from the two previous frames
+//!   (`q = q₁·(q₂⁻¹·q₁)` per joint and for the root rotation, `t = 2t₁ − t₂`) where it fits
+//!   that segment's markers better than the previous frame; or — cold — the standing posture
+//!   with the root fitted rigidly to its own markers;
 //! * stopping: when the estimated distance of every model marker from its least-squares
 //!   position (the last step's largest marker motion times ρ/(1 − ρ), ρ the contraction of
 //!   successive steps) is below [`IkOptions::marker_tolerance`] or a small fraction of the
-//!   residual ([`IkOptions::noise_fraction`]): not tighter than the data can use, so a
-//!   predicted warm start takes about 2 iterations;
+//!   residual ([`IkOptions::noise_fraction`]): not tighter than the data can use, so a warm
+//!   start takes about 2 iterations;
 //! * a segment with fewer than [`IkOptions::min_markers`] markers present is flagged and its
 //!   joint gets a weak prior `μ·|log(q_j·q_ref⁻¹)|²` towards the previous frame's solution
 //!   (μ = [`IkOptions::prior_weight`], m²/rad²), so a segment without markers holds still and
@@ -70,9 +71,12 @@ pub struct IkOptions {
     /// Warm start from the previous frames (default true); `false` starts every frame cold
     /// from the standing posture (the bench baseline).
     pub warm_start: bool,
-    /// With `warm_start`, start from the constant-velocity prediction of the two previous
-    /// frames when it fits the markers better than the previous frame (default true;
-    /// `false`: the previous frame, the bench's second baseline).
+    /// With `warm_start`, start each segment from the constant-velocity prediction of the two
+    /// previous frames where it fits that segment's markers better than the previous frame
+    /// (default false: measured in tests/ik_walking.rs `warm_start_iterations_per_mode`, it
+    /// saves iterations on exact markers, 2.29 → 2.00 per frame, but with 2 mm noise it costs
+    /// some, 2.00 → 2.06 with 88 markers and 2.20 with 58: extrapolating noisy estimates
+    /// doubles their noise on the poorly determined axes).
     pub predict: bool,
 }
 
@@ -85,7 +89,7 @@ impl Default for IkOptions {
             prior_weight: 1e-4,
             min_markers: 3,
             warm_start: true,
-            predict: true,
+            predict: false,
         }
     }
 }
@@ -104,8 +108,8 @@ pub struct FrameResult {
     pub iterations: usize,
     /// Whether the estimated marker error fell below the tolerance within `max_iterations`.
     pub converged: bool,
-    /// Whether the frame started from the constant-velocity prediction (false: cold, or the
-    /// previous frame).
+    /// Whether the start took the constant-velocity prediction for at least one segment
+    /// (false: cold, or the previous frame throughout).
     pub predicted: bool,
     /// Markers present in this frame.
     pub n_present: usize,
@@ -122,6 +126,8 @@ pub struct IkSolver<'a> {
     n: usize,
     /// Per segment: its joints up to the root (own joint first).
     chain: Vec<Vec<usize>>,
+    /// Per segment: the indices of its markers in the set.
+    seg_markers: Vec<Vec<usize>>,
     root: Isometry3<f64>,
     q: Vec<UnitQuaternion<f64>>,
     poses: Vec<Isometry3<f64>>,
@@ -147,6 +153,18 @@ fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
 
+/// Pose of a joint's child from its parent's pose and the joint rotation (the joint centre is
+/// a point of both: `p_child = p_parent + R_parent·in_parent − R_child·in_child`).
+fn child_pose(
+    joint: &crate::model::Joint,
+    parent: &Isometry3<f64>,
+    q: &UnitQuaternion<f64>,
+) -> Isometry3<f64> {
+    let rot = parent.rotation * q * joint.rest;
+    let centre = parent.transform_point(&joint.in_parent.into()).coords;
+    Isometry3::from_parts(Translation3::from(centre - rot * joint.in_child), rot)
+}
+
 /// Segment poses from root pose and joint rotations into `poses` (the same recursion as
 /// [`super::forward_kinematics`], without allocating).
 fn fk_into(
@@ -162,10 +180,7 @@ fn fk_into(
             continue;
         };
         let joint = &model.joints[j];
-        let parent = poses[joint.parent];
-        let rot = parent.rotation * q[j] * joint.rest;
-        let centre = parent.transform_point(&joint.in_parent.into()).coords;
-        poses[i] = Isometry3::from_parts(Translation3::from(centre - rot * joint.in_child), rot);
+        poses[i] = child_pose(joint, &poses[joint.parent], &q[j]);
     }
 }
 
@@ -268,6 +283,10 @@ impl<'a> IkSolver<'a> {
                 c
             })
             .collect();
+        let mut seg_markers = vec![Vec::new(); ns];
+        for (k, &s) in set.segment.iter().enumerate() {
+            seg_markers[s].push(k);
+        }
         let id = UnitQuaternion::identity();
         let root = model.standing_root;
         let mut poses = vec![root; ns];
@@ -279,6 +298,7 @@ impl<'a> IkSolver<'a> {
             opts,
             n,
             chain,
+            seg_markers,
             root,
             trial_root: root,
             ref_root: root,
@@ -356,6 +376,18 @@ impl<'a> IkSolver<'a> {
                 self.root.translation.vector += (cy - cm) / c;
             }
         }
+    }
+
+    /// Weighted squared error of segment `s`'s present markers if its pose were `pose`.
+    fn segment_cost(&self, s: usize, pose: &Isometry3<f64>, measured: &[Vector3<f64>]) -> f64 {
+        self.seg_markers[s]
+            .iter()
+            .filter(|&&m| self.present[m])
+            .map(|&m| {
+                let p = pose.transform_point(&self.set.offset[m].into());
+                self.set.weight[m] * (p.coords - measured[m]).norm_squared()
+            })
+            .sum()
     }
 
     /// Weighted squared error of a state (poses already computed) plus the prior.
@@ -549,8 +581,7 @@ impl<'a> IkSolver<'a> {
             if self.opts.predict && self.n_prev >= 2 {
                 // Constant velocity on the rotation manifold over one frame:
                 // q_pred = q₁·(q₂⁻¹·q₁) (the last relative rotation once more), the same for
-                // the root rotation, t_pred = 2·t₁ − t₂. Kept only if it fits the markers
-                // better than the previous frame (not after a big miss or a sudden stop).
+                // the root rotation, t_pred = 2·t₁ − t₂.
                 let (r2, q2) = &self.prev[1];
                 self.trial_root = Isometry3::from_parts(
                     Translation3::from(r1.translation.vector * 2.0 - r2.translation.vector),
@@ -563,20 +594,38 @@ impl<'a> IkSolver<'a> {
                     t.renormalize();
                 }
                 self.trial_root.rotation.renormalize();
-                fk_into(
-                    self.model,
-                    &self.trial_root,
-                    &self.trial_q,
-                    &mut self.trial_poses,
-                );
-                let c_pred =
-                    self.cost(&self.trial_root, &self.trial_q, &self.trial_poses, measured);
-                let c_prev = self.cost(&self.root, &self.q, &self.poses, measured);
-                if c_pred < c_prev {
-                    std::mem::swap(&mut self.root, &mut self.trial_root);
-                    std::mem::swap(&mut self.q, &mut self.trial_q);
-                    std::mem::swap(&mut self.poses, &mut self.trial_poses);
+                // Per segment, parents first: the candidate (prediction or previous frame)
+                // whose pose fits that segment's own present markers better, given the
+                // parent already chosen. A poorly determined rotation whose previous
+                // estimates are mostly noise is not extrapolated (that would double its noise),
+                // and a segment the prediction overshoots (a sudden stop) keeps the previous
+                // frame.
+                let prev_root = self.root;
+                if self.segment_cost(0, &self.trial_root, measured)
+                    < self.segment_cost(0, &prev_root, measured)
+                {
+                    self.root = self.trial_root;
                     predicted = true;
+                }
+                self.poses[0] = self.root;
+                for (i, seg) in self.model.segments.iter().enumerate().skip(1) {
+                    let Some(j) = seg.joint else {
+                        self.poses[i] = self.root;
+                        continue;
+                    };
+                    let joint = &self.model.joints[j];
+                    let parent = self.poses[joint.parent];
+                    let from_prev = child_pose(joint, &parent, &self.q[j]);
+                    let from_pred = child_pose(joint, &parent, &self.trial_q[j]);
+                    if self.segment_cost(i, &from_pred, measured)
+                        < self.segment_cost(i, &from_prev, measured)
+                    {
+                        self.q[j] = self.trial_q[j];
+                        self.poses[i] = from_pred;
+                        predicted = true;
+                    } else {
+                        self.poses[i] = from_prev;
+                    }
                 }
             }
         }
