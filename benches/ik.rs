@@ -12,7 +12,7 @@
 //! frames, and the warm frames after the first).
 
 use bodyload::kinematics::ik::{IkOptions, IkSolver};
-use bodyload::kinematics::protocol::{synth_protocol, MarkerSet};
+use bodyload::kinematics::protocol::{synth_protocol, SYNTH_58_DROPPED};
 use bodyload::model::{build, parse_model, STANDARD_MODEL, STANDARD_MODEL_ORIGIN};
 use bodyload::synth::markers::walking_marker_track;
 use bodyload::synth::{walking, WalkOptions};
@@ -30,20 +30,7 @@ fn bench(c: &mut Criterion) {
         .expect("protocol")
         .bind(&model)
         .expect("bind");
-    // Hand markers, and the redundant ones (names without the side letter).
-    let dropped = [
-        "MC2", "MC5", "HND", "THB", "HNU", "MT2", "MELB", "FRP", "MKNE", "THP", "TRO", "MMAL",
-        "TIP", "TIL", "ILC",
-    ];
-    let keep: Vec<usize> = (0..full.len())
-        .filter(|&k| !dropped.iter().any(|d| full.names[k].get(1..) == Some(*d)))
-        .collect();
-    let set = MarkerSet {
-        names: keep.iter().map(|&k| full.names[k].clone()).collect(),
-        segment: keep.iter().map(|&k| full.segment[k]).collect(),
-        offset: keep.iter().map(|&k| full.offset[k]).collect(),
-        weight: keep.iter().map(|&k| full.weight[k]).collect(),
-    };
+    let set = full.without_sided(&SYNTH_58_DROPPED);
     assert!((40..=60).contains(&set.len()), "{} markers", set.len());
     let truth = walking(&model, &opts).expect("walk");
     let track = walking_marker_track(&set, &truth, 0.002, 5).expect("markers");

@@ -252,7 +252,7 @@ pub fn process(
 ) -> Result<Summary> {
     // Open the output first: refusing to overwrite the input, or an unwritable folder, is
     // better said before minutes of work.
-    let mut writer = OutputWriter::create(output, Some(input))?;
+    let mut writer = OutputWriter::with_chunk_size(output, Some(input), io::DERIVED_CHUNK_SIZE)?;
 
     // 1. Read: in time windows (bounded memory, `io::window`) — else whole, for the camera
     // reconstruction (which still takes whole tracks) and ROS 1 bags.

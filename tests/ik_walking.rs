@@ -1,7 +1,7 @@
 //! Inverse kinematics against the exact synthetic walk (issue 4, item 3).
 
 use bodyload::kinematics::ik::{ik_pose_track_with_set, IkOptions, IkQuality};
-use bodyload::kinematics::protocol::{synth_protocol, MarkerSet};
+use bodyload::kinematics::protocol::{synth_protocol, MarkerSet, SYNTH_58_DROPPED};
 use bodyload::kinematics::{
     angles_from_rotation, forward_kinematics, joint_angles, joint_rotations,
 };
@@ -516,19 +516,7 @@ fn noisy_ik_is_the_linearised_least_squares_optimum() {
 /// The synth protocol without its 10 hand markers and the 20 redundant leg, pelvis, arm and
 /// foot markers: 58 markers, the issue's 40–60 (the same subset as benches/ik.rs).
 fn subset_58(full: &MarkerSet) -> MarkerSet {
-    let dropped = [
-        "MC2", "MC5", "HND", "THB", "HNU", "MT2", "MELB", "FRP", "MKNE", "THP", "TRO", "MMAL",
-        "TIP", "TIL", "ILC",
-    ];
-    let keep: Vec<usize> = (0..full.len())
-        .filter(|&k| !dropped.iter().any(|d| full.names[k].get(1..) == Some(*d)))
-        .collect();
-    MarkerSet {
-        names: keep.iter().map(|&k| full.names[k].clone()).collect(),
-        segment: keep.iter().map(|&k| full.segment[k]).collect(),
-        offset: keep.iter().map(|&k| full.offset[k]).collect(),
-        weight: keep.iter().map(|&k| full.weight[k]).collect(),
-    }
+    full.without_sided(&SYNTH_58_DROPPED)
 }
 
 /// Gauss–Newton iterations per warm frame (after the first) for the three starts — the

@@ -54,7 +54,7 @@ pub fn write_difference(a: &Path, b: &Path, opts: &DiffOptions, out: &Path) -> R
     if same_path(out, b) {
         return Err(Error::OutputIsInput(b.to_path_buf()));
     }
-    let mut w = OutputWriter::create(out, Some(a))?;
+    let mut w = OutputWriter::with_chunk_size(out, Some(a), crate::io::DERIVED_CHUNK_SIZE)?;
     let mut msgs: Vec<(u64, usize, ChannelId, Vec<u8>)> = Vec::new();
     for (k, c) in deltas.iter().enumerate() {
         let id = w.add_channel(

@@ -70,8 +70,22 @@ pub fn import_c3d(path: &Path, opts: &ImportOptions) -> Result<Recording> {
             s.fill(0);
         }
     }
-    let c3d = c3dio::C3d::from_bytes(&patched)
-        .map_err(|e| fail(format!("c3dio could not read the data: {e:?}")))?;
+    // Last resort, as for ROS bags: c3dio 0.8 slices its data section with sizes from the
+    // parameters unchecked (found by fuzzing: analog frames shorter than ANALOG:USED says), so
+    // a panic inside it becomes this file's error rather than the process's end.
+    let read = || c3dio::C3d::from_bytes(&patched).map_err(|e| format!("{e:?}"));
+    let c3d = match std::panic::catch_unwind(read) {
+        Ok(Ok(c3d)) => c3d,
+        Ok(Err(e)) => return Err(fail(format!("c3dio could not read the data: {e}"))),
+        Err(_) => {
+            return Err(fail(
+                "c3dio failed on the data section: its size does not match the parameters \
+                 (POINT:USED, ANALOG:USED, the header's frame range); the file is truncated or \
+                 its parameters are wrong"
+                    .into(),
+            ))
+        }
+    };
 
     let mut rec = Recording {
         source: path.display().to_string(),

@@ -177,7 +177,8 @@ pub(crate) fn parse(bytes: &[u8]) -> Result<RawParameters, String> {
     };
     let n_blocks = block_header[2] as usize;
     let end = (start + n_blocks.max(1) * 512).min(bytes.len());
-    let mut groups: BTreeMap<i8, String> = BTreeMap::new();
+    // Keyed as i16: a group id byte of −128 has no i8 negation (found by fuzzing).
+    let mut groups: BTreeMap<i16, String> = BTreeMap::new();
     let mut pending: Vec<(i8, RawParameter)> = Vec::new();
     let mut pos = start + 4;
     let byte = |i: usize| -> Result<u8, String> {
@@ -203,7 +204,7 @@ pub(crate) fn parse(bytes: &[u8]) -> Result<RawParameters, String> {
         let next = processor.i16([byte(off_pos)?, byte(off_pos + 1)?]);
         let mut p = off_pos + 2;
         if id < 0 {
-            groups.insert(-id, name);
+            groups.insert(-i16::from(id), name);
         } else {
             let kind = byte(p)? as i8;
             let ndims = byte(p + 1)? as usize;
@@ -266,7 +267,7 @@ pub(crate) fn parse(bytes: &[u8]) -> Result<RawParameters, String> {
     let mut params = BTreeMap::new();
     for (gid, mut param) in pending {
         param.group = groups
-            .get(&gid)
+            .get(&i16::from(gid))
             .cloned()
             .unwrap_or_else(|| format!("GROUP{gid}"));
         params.insert((param.group.clone(), param.name.clone()), param);
@@ -277,6 +278,10 @@ pub(crate) fn parse(bytes: &[u8]) -> Result<RawParameters, String> {
     })
 }
 
+/// The largest group id `c3dio` 0.8 can take: it may add its 8 required groups after the
+/// largest id, in an `i8` (127 − 8).
+pub(crate) const C3DIO_MAX_GROUP_ID: i16 = 119;
+
 /// Check that `c3dio` 0.8 can walk this file's parameter section without panicking, by
 /// walking it the way `c3dio` does (its `parse_parameters`, read from its source): the
 /// section is taken as bytes `512 .. 512·(data start block − 1)` whatever header word 1 says,
@@ -284,6 +289,9 @@ pub(crate) fn parse(bytes: &[u8]) -> Result<RawParameters, String> {
 /// 0 (and of 1 for non-character data) are dropped, and every byte is indexed unchecked. Our
 /// own [`parse`] walks the section as the C3D specification says and so can miss a record
 /// that `c3dio` reads (found by fuzzing: a dimension product that overflows inside `c3dio`).
+/// `c3dio` also numbers the 8 groups it requires (POINT, ANALOG, …) after the largest group id
+/// when a file lacks them, in an `i8`, and takes `|id|` of an `i8`: a group id above
+/// [`C3DIO_MAX_GROUP_ID`] overflows there (found by fuzzing too).
 pub(crate) fn check_c3dio_walk(bytes: &[u8], processor: Processor) -> Result<(), String> {
     let header = bytes
         .get(..512)
@@ -310,7 +318,21 @@ pub(crate) fn check_c3dio_walk(bytes: &[u8], processor: Processor) -> Result<(),
         if id == 0 {
             break;
         }
-        let name_len = (at(index)? as i8).unsigned_abs() as usize;
+        let group_id = -i16::from(id);
+        if group_id > C3DIO_MAX_GROUP_ID {
+            return Err(format!(
+                "group id {group_id} at byte {} is above {C3DIO_MAX_GROUP_ID}; C3D files number \
+                 their groups from 1, and the marker reader (c3dio) cannot number its 8 required \
+                 groups after it",
+                512 + index + 1
+            ));
+        }
+        let name_len = at(index)? as i8;
+        if name_len == i8::MIN {
+            // c3dio takes `abs()` of it in an i8.
+            return Err(format!("name length −128 at byte {}", 512 + index));
+        }
+        let name_len = name_len.unsigned_abs() as usize;
         let mut i = index + 2 + name_len;
         let next_bytes = [at(i)?, at(i + 1)?];
         let next = match processor {

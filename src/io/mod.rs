@@ -29,5 +29,6 @@ pub use inspect::{
 pub use provenance::Provenance;
 pub use read::{read_metadata, read_recording, require_channels, ReadOptions};
 pub use write::{
-    write_recording, write_recording_with_metadata, ChannelId, OutputWriter, CHUNK_SIZE, ZSTD_LEVEL,
+    write_recording, write_recording_with_metadata, ChannelId, OutputWriter, CHUNK_SIZE,
+    DERIVED_CHUNK_SIZE, ZSTD_LEVEL,
 };

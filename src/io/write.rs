@@ -15,6 +15,12 @@ use crate::{Error, Result};
 /// Target uncompressed chunk size, bytes. Fixed (not the mcap crate's default, which may
 /// change between versions) so that output bytes depend only on the content.
 pub const CHUNK_SIZE: u64 = 1 << 20;
+/// Target uncompressed chunk size of derived outputs (`process`, `diff`), bytes: the MCAP writer
+/// keeps every chunk's index until it writes the summary at the end, so memory grows with the
+/// number of chunks: on a 12-minute whole-body run peak RSS was 124.7 MB with 1 MiB chunks,
+/// 122.0 MB with 4 MiB, and 122.0 MB writing no chunk index at all. Recordings (`synth`,
+/// `import`, fixtures) keep [`CHUNK_SIZE`].
+pub const DERIVED_CHUNK_SIZE: u64 = 4 << 20;
 /// zstd level, fixed for the same reason.
 pub const ZSTD_LEVEL: u32 = 3;
 
@@ -80,6 +86,12 @@ impl OutputWriter {
     /// a hard link or symlink to it); a missing or unwritable output folder is an
     /// [`Error::Io`] naming the folder.
     pub fn create(path: &Path, input: Option<&Path>) -> Result<Self> {
+        Self::with_chunk_size(path, input, CHUNK_SIZE)
+    }
+
+    /// [`OutputWriter::create`] with chunks of `chunk_size` uncompressed bytes (e.g.
+    /// [`DERIVED_CHUNK_SIZE`]).
+    pub fn with_chunk_size(path: &Path, input: Option<&Path>, chunk_size: u64) -> Result<Self> {
         if let Some(input) = input {
             if same_file(path, input) {
                 return Err(Error::OutputIsInput(input.to_path_buf()));
@@ -121,7 +133,7 @@ impl OutputWriter {
             .compression(Some(mcap::Compression::Zstd))
             .compression_level(ZSTD_LEVEL)
             .compression_threads(0)
-            .chunk_size(Some(CHUNK_SIZE))
+            .chunk_size(Some(chunk_size))
             .use_chunks(true);
         let inner = match opts.create(BufWriter::new(file)) {
             Ok(w) => w,

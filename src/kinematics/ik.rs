@@ -779,22 +779,27 @@ pub fn ik_pose_track(
     ik_pose_track_with_set(model, &set, track, opts)
 }
 
-/// Inverse kinematics of every frame of `track` (markers matched by name) → segment poses
-/// (topic `/segments/poses_ik`, the model's segment names) for the pose conditioning, and the
-/// per-frame quality. Errors when no marker of the set is in the track.
-pub fn ik_pose_track_with_set(
-    model: &Model,
+/// For each marker of `set`, its column among a track's marker `names` (`None`: the track
+/// does not have it), and the names of the set's markers the track lacks. Errors when the
+/// track has none of them: the protocol is not this recording's.
+pub fn marker_columns(
     set: &MarkerSet,
-    track: &MarkerTrack,
-    opts: &IkOptions,
-) -> Result<(PoseTrack, IkQuality)> {
-    let cols: Vec<Option<usize>> = set.names.iter().map(|n| track.index_of(n)).collect();
+    names: &[String],
+    topic: &str,
+) -> Result<(Vec<Option<usize>>, Vec<String>)> {
+    let cols: Vec<Option<usize>> = set
+        .names
+        .iter()
+        .map(|n| names.iter().position(|m| m == n))
+        .collect();
     if cols.iter().all(Option::is_none) {
         return Err(Error::MissingChannel {
-            path: track.topic.clone().into(),
+            path: topic.into(),
             role: "protocol marker".into(),
-            available: track.names.join(", "),
-            hint: "none of the protocol's markers is in the marker track; choose the protocol of this recording (--protocol FILE)".into(),
+            available: names.join(", "),
+            hint: "none of the protocol's markers is in the marker track; choose the protocol \
+                   of this recording (--protocol FILE)"
+                .into(),
         });
     }
     let absent = set
@@ -804,6 +809,19 @@ pub fn ik_pose_track_with_set(
         .filter(|(_, c)| c.is_none())
         .map(|(n, _)| n.clone())
         .collect();
+    Ok((cols, absent))
+}
+
+/// Inverse kinematics of every frame of `track` (markers matched by name) → segment poses
+/// (topic `/segments/poses_ik`, the model's segment names) for the pose conditioning, and the
+/// per-frame quality. Errors when no marker of the set is in the track.
+pub fn ik_pose_track_with_set(
+    model: &Model,
+    set: &MarkerSet,
+    track: &MarkerTrack,
+    opts: &IkOptions,
+) -> Result<(PoseTrack, IkQuality)> {
+    let (cols, absent) = marker_columns(set, &track.names, &track.topic)?;
     let mut solver = IkSolver::new(model, set, opts.clone())?;
     let nf = track.n_frames();
     let ns = model.segments.len();

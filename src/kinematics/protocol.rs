@@ -82,7 +82,29 @@ impl MarkerSet {
     pub fn index_of(&self, name: &str) -> Option<usize> {
         self.names.iter().position(|n| n == name)
     }
+
+    /// The set without the markers whose name after its side letter (`L`/`R`) is in
+    /// `dropped`, e.g. [`SYNTH_58_DROPPED`].
+    pub fn without_sided(&self, dropped: &[&str]) -> MarkerSet {
+        let keep: Vec<usize> = (0..self.len())
+            .filter(|&k| !dropped.iter().any(|d| self.names[k].get(1..) == Some(*d)))
+            .collect();
+        MarkerSet {
+            names: keep.iter().map(|&k| self.names[k].clone()).collect(),
+            segment: keep.iter().map(|&k| self.segment[k]).collect(),
+            offset: keep.iter().map(|&k| self.offset[k]).collect(),
+            weight: keep.iter().map(|&k| self.weight[k]).collect(),
+        }
+    }
 }
+
+/// The synth protocol's markers (names without the side letter) that its 58-marker subset
+/// leaves out — the hand markers and the redundant leg, pelvis, arm and foot ones — for the
+/// 40–60 markers of common clinical protocols (tests and benches).
+pub const SYNTH_58_DROPPED: [&str; 15] = [
+    "MC2", "MC5", "HND", "THB", "HNU", "MT2", "MELB", "FRP", "MKNE", "THP", "TRO", "MMAL", "TIP",
+    "TIL", "ILC",
+];
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]

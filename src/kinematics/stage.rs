@@ -17,7 +17,7 @@ use nalgebra::{Isometry3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::calibrate::{calibrate, scale_model};
-use super::ik::{FrameResult, IkOptions, IkSolver};
+use super::ik::{marker_columns, FrameResult, IkOptions, IkSolver};
 use super::protocol::{parse_protocol, MarkerSet, Protocol};
 use crate::model::Model;
 use crate::recording::{MarkerTrack, PoseTrack, Subject};
@@ -463,28 +463,7 @@ impl<'a> StreamingIk<'a> {
         topic: &str,
         ik: &IkOptions,
     ) -> Result<(Self, Vec<String>)> {
-        let cols: Vec<Option<usize>> = set
-            .names
-            .iter()
-            .map(|n| names.iter().position(|m| m == n))
-            .collect();
-        if cols.iter().all(Option::is_none) {
-            return Err(Error::MissingChannel {
-                path: topic.into(),
-                role: "protocol marker".into(),
-                available: names.join(", "),
-                hint: "none of the protocol's markers is in the marker track; choose the \
-                       protocol of this recording (--protocol FILE)"
-                    .into(),
-            });
-        }
-        let absent = set
-            .names
-            .iter()
-            .zip(&cols)
-            .filter(|(_, c)| c.is_none())
-            .map(|(n, _)| n.clone())
-            .collect();
+        let (cols, absent) = marker_columns(set, names, topic)?;
         let segments = model
             .segments
             .iter()
