@@ -638,14 +638,12 @@ fn write_fitted(
     let mut json = JsonObject::new();
     let map = pose_map(model, cp)?;
     let np = cp.segments.len();
-    let ch = match ch {
-        Some(c) => *c,
-        None => *ch.insert(writer.add_channel(
-            channels::FITTED_MARKERS,
-            io::schema::MARKER_FRAME,
-            io::schema::MARKER_FRAME_SCHEMA,
-        )?),
-    };
+    let ch = writer.channel_once(
+        ch,
+        channels::FITTED_MARKERS,
+        io::schema::MARKER_FRAME,
+        io::schema::MARKER_FRAME_SCHEMA,
+    )?;
     let mut fitted = Vec::new();
     let mut all = FittedMarkers {
         names: k.markers.names.clone(),
@@ -870,14 +868,12 @@ impl<'a> WindowSource<'a> {
         if let (Some(ik), Some(k)) = (self.ik.as_mut(), self.kin) {
             slice.poses = None;
             if let Some(m) = slice.markers.as_ref() {
-                let ch = match self.quality_id {
-                    Some(c) => c,
-                    None => *self.quality_id.insert(writer.add_channel(
-                        channels::QUALITY_KINEMATICS,
-                        io::schema::KINEMATICS_QUALITY,
-                        io::schema::KINEMATICS_QUALITY_SCHEMA,
-                    )?),
-                };
+                let ch = writer.channel_once(
+                    &mut self.quality_id,
+                    channels::QUALITY_KINEMATICS,
+                    io::schema::KINEMATICS_QUALITY,
+                    io::schema::KINEMATICS_QUALITY_SCHEMA,
+                )?;
                 let (rec, mut json, mut flagged, mut n) =
                     (self.rec, JsonObject::new(), String::new(), 0u64);
                 let poses = ik.solve_slice(m, start.markers, |f| {
@@ -942,14 +938,12 @@ fn write_conditioned(
 ) -> Result<()> {
     let mut json = JsonObject::new();
     if let Some(m) = &cond.markers {
-        let ch = match ids[0] {
-            Some(c) => c,
-            None => *ids[0].insert(writer.add_channel(
-                channels::CONDITIONED_MARKERS,
-                io::schema::CONDITIONED_MARKERS,
-                io::schema::CONDITIONED_MARKERS_SCHEMA,
-            )?),
-        };
+        let ch = writer.channel_once(
+            &mut ids[0],
+            channels::CONDITIONED_MARKERS,
+            io::schema::CONDITIONED_MARKERS,
+            io::schema::CONDITIONED_MARKERS_SCHEMA,
+        )?;
         let n = m.names.len();
         for (k, &t) in cond.times.iter().enumerate() {
             json.clear();
@@ -976,14 +970,12 @@ fn write_conditioned(
             .or_default() += cond.times.len() as u64;
     }
     if !cond.plates.is_empty() {
-        let ch = match ids[1] {
-            Some(c) => c,
-            None => *ids[1].insert(writer.add_channel(
-                channels::CONDITIONED_PLATES,
-                io::schema::CONDITIONED_WRENCHES,
-                io::schema::CONDITIONED_WRENCHES_SCHEMA,
-            )?),
-        };
+        let ch = writer.channel_once(
+            &mut ids[1],
+            channels::CONDITIONED_PLATES,
+            io::schema::CONDITIONED_WRENCHES,
+            io::schema::CONDITIONED_WRENCHES_SCHEMA,
+        )?;
         for (k, &t) in cond.times.iter().enumerate() {
             json.clear();
             for p in &cond.plates {

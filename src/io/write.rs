@@ -182,6 +182,21 @@ impl OutputWriter {
         Ok(ChannelId((self.ids.len() - 1) as u16))
     }
 
+    /// The JSON channel held in `id`, added by [`add_channel`](Self::add_channel) on first use
+    /// (for channels written window by window that exist only if some window has data).
+    pub fn channel_once(
+        &mut self,
+        id: &mut Option<ChannelId>,
+        topic: &str,
+        schema_name: &str,
+        schema_text: &str,
+    ) -> Result<ChannelId> {
+        match *id {
+            Some(c) => Ok(c),
+            None => Ok(*id.insert(self.add_channel(topic, schema_name, schema_text)?)),
+        }
+    }
+
     /// Add a protobuf channel (schema and message encoding `protobuf`): `schema_name` is the
     /// fully qualified message name (`foxglove.SceneUpdate`), `descriptor` its serialized
     /// FileDescriptorSet. Messages are then written with [`write`](Self::write) as raw
